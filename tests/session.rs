@@ -348,6 +348,7 @@ fn scripted_roles(server: &ScriptedServer, key: Option<&str>) -> Roles {
         world_model: Arc::new(LlmWorldModel(role.clone())),
         reward: Arc::new(LlmReward(role)),
         describe: RoleNames::default(),
+        som: false,
     }
 }
 

@@ -9,12 +9,13 @@ use anyhow::Context as _;
 
 use dreamscope::llm::cassette::{Cassette, CassetteFile};
 use dreamscope::llm::config::{ModelsConfig, NSupported, ProviderKind, RoleName, RoleSpec};
+use dreamscope::llm::params::RequestParams;
 use dreamscope::llm::{
     Anthropic, AnthropicConfig, ChatModel, NSupport, OpenAiCompatible, OpenAiConfig, Price,
     ProviderLimits,
 };
 use dreamscope::planner::llm_roles::{LlmPolicy, LlmRefiner, LlmReward, LlmRole, LlmWorldModel};
-use dreamscope::planner::prompts::Prompts;
+use dreamscope::planner::prompts::{Prompts, Sight};
 use dreamscope::planner::{RoleNames, Roles, offline};
 
 /// Reads `--models FILE` (or the environment's shortcuts) into per-role specs.
@@ -70,6 +71,8 @@ impl Builder {
                 c.timeout = spec.timeout;
                 c.max_retries = spec.max_retries;
                 c.image_detail = Some(spec.detail);
+                c.params =
+                    RequestParams::resolve(&c.model, spec.token_limit_param, spec.send_temperature);
                 c.n_supported = match spec.n_supported {
                     NSupported::Auto => NSupport::Auto,
                     NSupported::Yes => NSupport::Yes,
@@ -106,6 +109,15 @@ impl Builder {
             }
             (kind, _) => self.live(spec, *kind),
         }
+    }
+}
+
+/// The picture a role's model gets: none for a text-only model.
+fn sight(spec: &RoleSpec) -> Sight {
+    match (spec.vision, spec.som) {
+        (false, _) => Sight::TextOnly,
+        (true, true) => Sight::SetOfMark,
+        (true, false) => Sight::Screenshot,
     }
 }
 
@@ -149,6 +161,7 @@ impl<'c> RoleModels<'c> {
             r.max_tokens = m;
         }
         r.dreamer_style = spec.prompt == "dreamer";
+        r.sight = sight(spec);
         Ok(Some(r))
     }
 
@@ -190,5 +203,15 @@ pub fn roles(config: &ModelsConfig, prompts: Arc<Prompts>) -> anyhow::Result<Rol
             None => offline_roles.reward.clone(),
         },
         describe: names,
+        som: [
+            RoleName::Policy,
+            RoleName::Refiner,
+            RoleName::WorldModel,
+            RoleName::Reward,
+        ]
+        .into_iter()
+        .any(|r| {
+            !config.is_offline(r) && config.role(r).is_some_and(|s| sight(s) == Sight::SetOfMark)
+        }),
     })
 }

@@ -54,6 +54,12 @@ pub struct RunArgs {
     /// Use the lexical offline models: no key, no network.
     #[arg(long)]
     pub(super) offline: bool,
+    /// Set-of-Mark: every role that sees screenshots gets them with each
+    /// interactive element boxed and labelled with its id (as `observe --som`
+    /// draws them), and its prompt explains the marks (`som = true` in
+    /// models.toml does it for one role).
+    #[arg(long)]
+    pub(super) som: bool,
     /// Prompt templates to use instead of the built-in ones: DIR/NAME.txt
     /// (`dreamscope prompts --dump DIR` writes the built-ins out).
     #[arg(long, value_name = "DIR")]
@@ -80,7 +86,10 @@ pub struct RunArgs {
 }
 
 pub(super) fn roles(args: &RunArgs) -> anyhow::Result<(Roles, Masker)> {
-    let config = super::models::load(args.models.as_deref(), args.offline)?;
+    let mut config = super::models::load(args.models.as_deref(), args.offline)?;
+    if args.som {
+        config.mark_screenshots();
+    }
     let prompts = match &args.prompts {
         Some(dir) => super::prompts::load_dir(dir)?,
         None => Prompts::default(),

@@ -37,10 +37,20 @@
 //! | `max_concurrency` | integer >= 1 | 16 | requests in flight to this role's endpoint |
 //! | `detail` | `"low"`, `"high"`, `"auto"` | `"auto"` | how closely a vision model looks at screenshots |
 //! | `n_supported` | `"auto"`, `true`, `false` | `"auto"` | whether the endpoint honours `n` (else samples are separate requests) |
+//! | `vision` | `true`, `false` | `true` | whether the model reads images; `false` sends text only (string content, no screenshots) |
+//! | `som` | `true`, `false` | `false` | send Set-of-Mark screenshots (boxes and ids drawn on every interactive element) |
+//! | `token_limit_param` | `"max_tokens"`, `"max_completion_tokens"` | by model name | how an openai role spells the output limit |
+//! | `send_temperature` | `true`, `false` | by model name | whether an openai role sends `temperature` and `top_p` |
 //! | `input_price_per_mtok` | number >= 0 | none | USD per million input tokens (give both prices or neither) |
 //! | `output_price_per_mtok` | number >= 0 | none | USD per million output tokens |
 //! | `cassette` | path | none: required for cassette | the JSONL file, relative to `models.toml`'s folder |
 //! | `record_provider` | `"openai"`, `"anthropic"` | none: replay only | the live provider a cassette records misses from |
+//!
+//! OpenAI's reasoning models (o1, o3, o4-mini, gpt-5 but not gpt-5-chat)
+//! default to `max_completion_tokens` and no sampling parameters, as they
+//! refuse the others; every other model to `max_tokens` with them.
+//! `prompt = "dreamer"` needs `vision` (Dreamer-7B reads the screenshot), and
+//! so does `som`.
 //!
 //! A role whose `api_key_env` names an unset or empty variable is an error
 //! ([`LlmError::MissingKey`]), except when its `base_url` is on loopback
@@ -62,6 +72,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use super::params::TokenLimitParam;
 use super::{ImageDetail, LlmError};
 
 /// The environment, injected: `Some(value)` for a set variable.
@@ -243,9 +254,25 @@ pub struct RoleSpec {
     pub max_concurrency: usize,
     pub detail: ImageDetail,
     pub n_supported: NSupported,
+    /// Whether the model reads images; a text-only role gets no screenshots.
+    #[serde(default = "yes")]
+    pub vision: bool,
+    /// Whether its screenshots carry Set-of-Mark boxes and ids.
+    #[serde(default)]
+    pub som: bool,
+    /// `None`: chosen by the model's name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub token_limit_param: Option<TokenLimitParam>,
+    /// `None`: chosen by the model's name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub send_temperature: Option<bool>,
     /// USD per million (input, output) tokens.
     pub prices: Option<(f64, f64)>,
     pub cassette: Option<CassetteSpec>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl RoleSpec {
@@ -265,6 +292,10 @@ impl RoleSpec {
             max_concurrency: DEFAULT_MAX_CONCURRENCY,
             detail: ImageDetail::Auto,
             n_supported: NSupported::Auto,
+            vision: true,
+            som: false,
+            token_limit_param: None,
+            send_temperature: None,
             prices: None,
             cassette: None,
         }
@@ -305,6 +336,11 @@ impl RoleSpec {
         };
         if self.prompt != DEFAULT_PROMPT {
             s.push_str(&format!(" [prompt {}]", self.prompt));
+        }
+        if !self.vision {
+            s.push_str(" [text only]");
+        } else if self.som {
+            s.push_str(" [set-of-mark]");
         }
         s
     }
@@ -434,6 +470,13 @@ impl ModelsConfig {
         })
     }
 
+    /// `--som`: Set-of-Mark screenshots for every role that sees images.
+    pub fn mark_screenshots(&mut self) {
+        for spec in self.roles.values_mut() {
+            spec.som = spec.vision;
+        }
+    }
+
     pub fn role(&self, role: RoleName) -> Option<&RoleSpec> {
         self.roles.get(&role)
     }
@@ -525,7 +568,7 @@ const SECTIONS: [&str; 6] = [
 ];
 
 /// Every key with an example line for messages.
-const KEYS: [(&str, &str); 16] = [
+const KEYS: [(&str, &str); 20] = [
     ("provider", "provider = \"openai\""),
     ("base_url", "base_url = \"https://api.openai.com/v1\""),
     ("model", "model = \"gpt-4o\""),
@@ -538,6 +581,13 @@ const KEYS: [(&str, &str); 16] = [
     ("max_concurrency", "max_concurrency = 16"),
     ("detail", "detail = \"auto\""),
     ("n_supported", "n_supported = \"auto\""),
+    ("vision", "vision = false"),
+    ("som", "som = true"),
+    (
+        "token_limit_param",
+        "token_limit_param = \"max_completion_tokens\"",
+    ),
+    ("send_temperature", "send_temperature = false"),
     ("input_price_per_mtok", "input_price_per_mtok = 2.5"),
     ("output_price_per_mtok", "output_price_per_mtok = 10.0"),
     ("cassette", "cassette = \"sessions/models.cassette.jsonl\""),
@@ -570,6 +620,10 @@ struct Layer {
     max_concurrency: Option<At<usize>>,
     detail: Option<At<ImageDetail>>,
     n_supported: Option<At<NSupported>>,
+    vision: Option<At<bool>>,
+    som: Option<At<bool>>,
+    token_limit_param: Option<At<TokenLimitParam>>,
+    send_temperature: Option<At<bool>>,
     input_price: Option<At<f64>>,
     output_price: Option<At<f64>>,
     cassette: Option<At<String>>,
@@ -859,6 +913,24 @@ fn set_key(
                 )),
             },
             _ => bad(wrong_type("\"auto\", true or false")),
+        },
+        "vision" | "som" | "send_temperature" => match value {
+            toml::Value::Boolean(b) => match key {
+                "vision" => layer.vision = Some(at!(*b)),
+                "som" => layer.som = Some(at!(*b)),
+                _ => layer.send_temperature = Some(at!(*b)),
+            },
+            _ => bad(wrong_type("true or false")),
+        },
+        "token_limit_param" => match string(value) {
+            Some(s) => match TokenLimitParam::parse(&s) {
+                Some(p) => layer.token_limit_param = Some(at!(p)),
+                None => bad(format!(
+                    "token_limit_param = {} is not \"max_tokens\" or \"max_completion_tokens\"",
+                    shown(&s)
+                )),
+            },
+            None => bad(wrong_type("a string")),
         },
         "input_price_per_mtok" | "output_price_per_mtok" => match number(value) {
             Some(p) if p >= 0.0 && p.is_finite() => {
@@ -1166,6 +1238,35 @@ fn resolve(
     if let Some(n) = pick!(m, n_supported) {
         spec.n_supported = n.v;
     }
+    check_images(m, &mut spec, errs);
+    for (key, line, section) in [
+        (
+            "token_limit_param",
+            pick!(m, token_limit_param).map(|a| a.line),
+            pick!(m, token_limit_param).map(|a| a.section),
+        ),
+        (
+            "send_temperature",
+            pick!(m, send_temperature).map(|a| a.line),
+            pick!(m, send_temperature).map(|a| a.section),
+        ),
+    ] {
+        // Only an own section's setting is wrong here: [default] may serve
+        // openai roles beside an anthropic one.
+        if let (Some(line), Some(section)) = (line, section)
+            && live == Some(ProviderKind::Anthropic)
+            && section != "default"
+        {
+            errs.push(
+                Some(line),
+                format!(
+                    "[{section}] {key} is for OpenAI-compatible servers; Anthropic always takes max_tokens and temperature, so remove {key}"
+                ),
+            );
+        }
+    }
+    spec.token_limit_param = pick!(m, token_limit_param).map(|t| t.v);
+    spec.send_temperature = pick!(m, send_temperature).map(|t| t.v);
     let lone = match (pick!(m, input_price), pick!(m, output_price)) {
         (Some(i), Some(o)) => {
             spec.prices = Some((i.v, o.v));
@@ -1191,6 +1292,40 @@ fn resolve(
         Resolved::Invalid
     } else {
         Resolved::Spec(Box::new(spec), missing_key)
+    }
+}
+
+/// `vision` and `som` of a role, and the prompt styles that need an image.
+fn check_images(m: &Merged<'_>, spec: &mut RoleSpec, errs: &mut Errors<'_>) {
+    let vision = pick!(m, vision);
+    let som = pick!(m, som);
+    spec.vision = vision.is_none_or(|v| v.v);
+    spec.som = spec.vision && som.is_some_and(|s| s.v);
+    let Some(off) = vision.filter(|v| !v.v) else {
+        return;
+    };
+    let role = m.role;
+    if spec.prompt == "dreamer" {
+        errs.push(
+            Some(off.line),
+            format!(
+                "[{role}] has prompt = \"dreamer\" but vision = false (from [{}]); Dreamer-7B predicts from the screenshot, so give it vision = true in [{role}], or use the default prompt for a text-only world model",
+                off.section
+            ),
+        );
+    }
+    // `som = true` in [default] is for the roles that see images; a
+    // text-only role of its own simply gets none.
+    if let Some(s) = som.filter(|s| s.v)
+        && (s.section != "default" || off.section == "default")
+    {
+        errs.push(
+            Some(s.line),
+            format!(
+                "[{role}] has som = true but vision = false (from [{}]); Set-of-Mark marks a screenshot, which a text-only role does not get; remove som or set vision = true",
+                off.section
+            ),
+        );
     }
 }
 
@@ -1318,6 +1453,87 @@ output_price_per_mtok = 10
         assert_eq!(s.n_supported, NSupported::No);
         assert_eq!(s.prices, Some((2.5, 10.0)));
         assert_eq!(s.cassette, None);
+    }
+
+    #[test]
+    fn vision_and_som_default_to_plain_screenshots_and_reach_each_role() {
+        let cfg = load(
+            "[default]\nprovider = \"offline\"\nsom = true\n[reward]\nvision = false\n[refiner]\nsom = false\n",
+            &[],
+        )
+        .unwrap();
+        let role = |r| cfg.role(r).unwrap();
+        assert!(role(RoleName::Policy).vision && role(RoleName::Policy).som);
+        assert!(role(RoleName::Refiner).vision && !role(RoleName::Refiner).som);
+        assert!(
+            !role(RoleName::Reward).vision && !role(RoleName::Reward).som,
+            "a text-only role of its own gets no marks from [default]"
+        );
+        let plain = load("[default]\nprovider = \"offline\"\n", &[]).unwrap();
+        let p = plain.role(RoleName::Policy).unwrap();
+        assert!(p.vision && !p.som, "vision on, marks off by default");
+        assert_eq!((p.token_limit_param, p.send_temperature), (None, None));
+    }
+
+    #[test]
+    fn a_dreamer_world_model_without_vision_is_refused() {
+        let text = "[default]\nprovider = \"openai\"\nbase_url = \"http://127.0.0.1:8000/v1\"\nmodel = \"m\"\nvision = false\n[world_model]\nprompt = \"dreamer\"\n";
+        let msg = config_err(text, &[]);
+        assert!(
+            msg.starts_with(
+                "conf/models.toml:5: [world_model] has prompt = \"dreamer\" but vision = false"
+            ) && msg.contains("vision = true in [world_model]"),
+            "{msg}"
+        );
+        assert_eq!(msg.lines().count(), 1, "only the dreamer role: {msg}");
+    }
+
+    #[test]
+    fn set_of_mark_without_vision_is_refused_in_one_section() {
+        let msg = config_err(
+            "[default]\nprovider = \"offline\"\n[policy]\nvision = false\nsom = true\n",
+            &[],
+        );
+        assert!(
+            msg.contains(":5: [policy] has som = true but vision = false"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn request_parameter_keys_are_read_and_checked() {
+        let cfg = load(
+            "[default]\nprovider = \"openai\"\nbase_url = \"http://127.0.0.1:8000/v1\"\nmodel = \"m\"\ntoken_limit_param = \"max_completion_tokens\"\nsend_temperature = false\n",
+            &[],
+        )
+        .unwrap();
+        let p = cfg.role(RoleName::Policy).unwrap();
+        assert_eq!(
+            p.token_limit_param,
+            Some(TokenLimitParam::MaxCompletionTokens)
+        );
+        assert_eq!(p.send_temperature, Some(false));
+        let msg = config_err(
+            "[default]\nprovider = \"offline\"\ntoken_limit_param = \"max_output_tokens\"\nvision = \"no\"\nsend_temprature = true\n",
+            &[],
+        );
+        assert!(
+            msg.contains(":3: [default] token_limit_param = \"max_output_tokens\" is not \"max_tokens\" or \"max_completion_tokens\"; write e.g. token_limit_param = \"max_completion_tokens\""),
+            "{msg}"
+        );
+        assert!(
+            msg.contains(":4: [default] vision must be true or false, not a string; write e.g. vision = false"),
+            "{msg}"
+        );
+        assert!(msg.contains("(did you mean send_temperature?)"), "{msg}");
+        let msg = config_err(
+            "[default]\nprovider = \"anthropic\"\nmodel = \"claude-sonnet-4-5\"\napi_key_env = \"K\"\n[policy]\ntoken_limit_param = \"max_tokens\"\n",
+            &[("K", KEY)],
+        );
+        assert!(
+            msg.contains(":6: [policy] token_limit_param is for OpenAI-compatible servers"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -100,6 +100,28 @@ impl JsonPost {
             .await
     }
 
+    /// [`JsonPost::send`] for a body with images or typed content parts: an
+    /// error that says the server cannot read those (a text-only model) is
+    /// [`LlmError::VisionRefused`] at once, not retried, since every retry
+    /// would be refused the same way.
+    pub(crate) async fn send_with_images(
+        &self,
+        role: &str,
+        headers: &HeaderMap,
+        body: Bytes,
+    ) -> (Result<Bytes, LlmError>, u32) {
+        self.retry
+            .run(fastrand::f64, || {
+                let body = body.clone();
+                async move {
+                    self.attempt(role, headers, body)
+                        .await
+                        .map_err(vision_refusal)
+                }
+            })
+            .await
+    }
+
     async fn attempt(
         &self,
         role: &str,
@@ -153,6 +175,42 @@ impl JsonPost {
             }),
         }
     }
+}
+
+/// A refused request whose error body speaks of images, content parts or
+/// vision (llama.cpp's text-only chat templates answer 500 `can only
+/// concatenate str (not "list") to str`), as [`LlmError::VisionRefused`].
+/// Rate limits stay what they are: they pass.
+fn vision_refusal(failure: Failure) -> Failure {
+    let LlmError::Status {
+        role,
+        endpoint,
+        status,
+        body,
+    } = failure.error
+    else {
+        return failure;
+    };
+    let lower = body.to_ascii_lowercase();
+    let speaks_of_parts = ["image", "content", "list", "multimodal", "vision"]
+        .iter()
+        .any(|w| lower.contains(w));
+    let error = if status != 429 && (400..=599).contains(&status) && speaks_of_parts {
+        LlmError::VisionRefused {
+            role,
+            endpoint,
+            status,
+            body,
+        }
+    } else {
+        LlmError::Status {
+            role,
+            endpoint,
+            status,
+            body,
+        }
+    };
+    Failure { error, ..failure }
 }
 
 /// Builds a header value, or says which setting holds a character HTTP cannot carry.
@@ -258,6 +316,50 @@ mod tests {
         let cut = snippet(long.as_bytes());
         assert_eq!(cut.chars().count(), ERROR_BODY_LIMIT + 1);
         assert!(cut.ends_with('…'));
+    }
+
+    fn status(status: u16, body: &str) -> Failure {
+        LlmError::Status {
+            role: "policy".into(),
+            endpoint: "http://127.0.0.1:1/v1/chat/completions".into(),
+            status,
+            body: body.into(),
+        }
+        .into()
+    }
+
+    #[test]
+    fn a_refusal_of_list_content_is_a_vision_error_that_is_not_retried() {
+        let llama = r#"{"error":{"code":500,"message":"can only concatenate str (not \"list\") to str","type":"server_error"}}"#;
+        let refused = vision_refusal(status(500, llama));
+        assert!(
+            matches!(refused.error, LlmError::VisionRefused { status: 500, .. }),
+            "{:?}",
+            refused.error
+        );
+        assert!(!crate::llm::retry::is_retryable(&refused.error));
+        let message = refused.error.to_string();
+        assert!(
+            message.starts_with("policy: ") && message.contains("vision = false in [policy]"),
+            "{message}"
+        );
+        let ollama = vision_refusal(status(400, "model does not support images"));
+        assert!(matches!(ollama.error, LlmError::VisionRefused { .. }));
+    }
+
+    #[test]
+    fn other_failures_stay_as_they_are() {
+        for (code, body) in [
+            (429, "too many image requests"),
+            (500, "out of memory"),
+            (503, ""),
+        ] {
+            let kept = vision_refusal(status(code, body));
+            assert!(
+                matches!(kept.error, LlmError::Status { status, .. } if status == code),
+                "{code} {body}"
+            );
+        }
     }
 
     #[test]

@@ -12,6 +12,7 @@ pub mod config;
 mod http;
 pub mod limits;
 pub mod openai;
+pub mod params;
 pub mod pricing;
 pub mod retry;
 pub mod scripted;
@@ -185,6 +186,16 @@ pub enum LlmError {
     },
     #[error("{role}: {endpoint} answered {status}: {body}")]
     Status {
+        role: String,
+        endpoint: String,
+        status: u16,
+        body: String,
+    },
+    /// The server refused image parts or list-shaped content: a text-only model.
+    #[error(
+        "{role}: {endpoint} refused the screenshot ({status}: {body}); this model reads text only: write vision = false in [{role}] of models.toml"
+    )]
+    VisionRefused {
         role: String,
         endpoint: String,
         status: u16,

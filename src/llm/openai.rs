@@ -19,6 +19,7 @@ use tokio::sync::Semaphore;
 
 use super::http::{Endpoint, JsonPost, insert_role, secret_value};
 use super::limits::DEFAULT_CONCURRENCY;
+use super::params::RequestParams;
 use super::pricing::{Price, known_price};
 use super::retry::{Backoff, DEFAULT_MAX_RETRIES, RetryPolicy};
 use super::secret::ApiKey;
@@ -60,15 +61,20 @@ pub struct OpenAiConfig {
     pub price: Option<Price>,
     /// Shared by every role on this provider; see [`super::limits::ProviderLimits`].
     pub limiter: Arc<Semaphore>,
+    /// How the output limit and sampling are spelled (reasoning models differ).
+    pub params: RequestParams,
 }
 
 impl OpenAiConfig {
     /// Defaults: no key, 120 s per attempt, 4 retries, each image's own detail, `n` auto,
-    /// built-in prices, and a limiter of its own with 16 permits.
+    /// built-in prices, a limiter of its own with 16 permits, and the parameters the
+    /// model's name suggests.
     pub fn new(base_url: impl Into<String>, model: impl Into<String>) -> OpenAiConfig {
+        let model = model.into();
         OpenAiConfig {
             base_url: base_url.into(),
-            model: model.into(),
+            params: RequestParams::for_model(&model),
+            model,
             api_key: None,
             timeout: DEFAULT_TIMEOUT,
             max_retries: DEFAULT_MAX_RETRIES,
@@ -153,7 +159,11 @@ impl OpenAiCompatible {
         headers: &HeaderMap,
         body: Bytes,
     ) -> (Result<Parsed, LlmError>, u32) {
-        let (answer, sent) = self.post.send(&req.role, headers, body).await;
+        let (answer, sent) = if req.image_count() > 0 {
+            self.post.send_with_images(&req.role, headers, body).await
+        } else {
+            self.post.send(&req.role, headers, body).await
+        };
         let parsed = answer.and_then(|bytes| {
             parse_response(&bytes).map_err(|reason| LlmError::Malformed {
                 role: req.role.clone(),
@@ -192,7 +202,8 @@ impl OpenAiCompatible {
     }
 
     fn body(&self, req: &ChatRequest, n: u32) -> Result<Bytes, LlmError> {
-        let value = encode_request(&self.config.model, req, n, self.config.image_detail);
+        let mut value = encode_request(&self.config.model, req, n, self.config.image_detail);
+        self.config.params.apply(&mut value);
         serde_json::to_vec(&value)
             .map(Bytes::from)
             .map_err(|e| LlmError::Config(format!("{}: cannot encode the request: {e}", req.role)))

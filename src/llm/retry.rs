@@ -93,6 +93,7 @@ pub fn is_retryable(error: &LlmError) -> bool {
         LlmError::Status { status, .. } => *status == 429 || (500..=599).contains(status),
         LlmError::Connect { .. } | LlmError::Timeout { .. } => true,
         LlmError::Malformed { .. }
+        | LlmError::VisionRefused { .. }
         | LlmError::MissingKey { .. }
         | LlmError::CassetteMiss { .. }
         | LlmError::Config(_)

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 
 use super::parse;
-use super::prompts::{Prompts, action_description};
+use super::prompts::{Look, Prompts, Sight, action_description};
 use super::roles::{
     Answer, CallRecord, Policy, Proposal, Refinement, Refiner, Reward, StepContext, WorldModel,
 };
@@ -24,6 +24,8 @@ pub struct LlmRole {
     pub max_tokens: u32,
     /// The Dreamer-7B world-model form (`prompt = "dreamer"` in models.toml).
     pub dreamer_style: bool,
+    /// Which picture of the page the model gets (`vision`, `som` in models.toml).
+    pub sight: Sight,
 }
 
 impl LlmRole {
@@ -35,6 +37,15 @@ impl LlmRole {
             temperature: 1.0,
             max_tokens: 1024,
             dreamer_style: false,
+            sight: Sight::Screenshot,
+        }
+    }
+
+    /// How this role's prompts show the page.
+    pub fn look(&self) -> Look {
+        Look {
+            sight: self.sight,
+            detail: self.detail,
         }
     }
 
@@ -95,7 +106,7 @@ pub struct LlmPolicy(pub LlmRole);
 impl Policy for LlmPolicy {
     async fn propose(&self, ctx: &StepContext, n: u32) -> Answer<Vec<Proposal>> {
         let r = &self.0;
-        let messages = r.prompts.policy(ctx, &[], r.detail);
+        let messages = r.prompts.policy(ctx, &[], r.look());
         let (response, call) = r.ask("policy", messages, n, r.temperature).await?;
         let proposals = response
             .choices
@@ -115,7 +126,7 @@ impl Policy for LlmPolicy {
         n: u32,
     ) -> Answer<Vec<Proposal>> {
         let r = &self.0;
-        let messages = r.prompts.policy(ctx, chain, r.detail);
+        let messages = r.prompts.policy(ctx, chain, r.look());
         let (response, call) = r.ask("policy", messages, n, r.temperature).await?;
         let proposals = response
             .choices
@@ -135,7 +146,7 @@ pub struct LlmRefiner(pub LlmRole);
 impl Refiner for LlmRefiner {
     async fn refine(&self, ctx: &StepContext, candidates: &[Action]) -> Answer<Refinement> {
         let r = &self.0;
-        let messages = r.prompts.refiner(ctx, candidates, r.detail);
+        let messages = r.prompts.refiner(ctx, candidates, r.look());
         // One careful answer, not a sample.
         let (response, call) = r.ask("refiner", messages, 1, 0.0).await?;
         let raw = response.choices.into_iter().next().unwrap_or_default();
@@ -172,9 +183,9 @@ impl WorldModel for LlmWorldModel {
                 .collect();
             description.push(action_description(action, &ctx.observation));
             r.prompts
-                .world_model_dreamer(ctx, &description.join(", then "), r.detail)
+                .world_model_dreamer(ctx, &description.join(", then "), r.look())
         } else {
-            r.prompts.world_model(ctx, chain, action, r.detail)
+            r.prompts.world_model(ctx, chain, action, r.look())
         };
         let (response, call) = r
             .ask("world_model", messages, samples, r.temperature)
@@ -199,7 +210,7 @@ impl Reward for LlmReward {
         samples: u32,
     ) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
-        let messages = r.prompts.reward(ctx, trajectory, r.detail);
+        let messages = r.prompts.reward(ctx, trajectory, r.look());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),
@@ -209,7 +220,7 @@ impl Reward for LlmReward {
 
     async fn value(&self, ctx: &StepContext, samples: u32) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
-        let messages = r.prompts.value(ctx, r.detail);
+        let messages = r.prompts.value(ctx, r.look());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),

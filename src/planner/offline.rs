@@ -562,6 +562,7 @@ pub fn roles() -> Result<Roles, RoleError> {
             world_model: "offline".into(),
             reward: "offline".into(),
         },
+        som: false,
     })
 }
 

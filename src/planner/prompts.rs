@@ -19,9 +19,11 @@ use super::roles::StepContext;
 
 /// The template names, which are also the file names (`NAME.txt`) a prompt
 /// directory may override.
-pub const NAMES: [&str; 14] = [
+pub const NAMES: [&str; 16] = [
     "policy_system",
     "context",
+    "page_text_only",
+    "page_som",
     "imagined",
     "refiner_system",
     "refiner_user",
@@ -41,6 +43,8 @@ pub fn builtin(name: &str) -> &'static str {
     match name {
         "policy_system" => include_str!("prompts/policy_system.txt"),
         "context" => include_str!("prompts/context.txt"),
+        "page_text_only" => include_str!("prompts/page_text_only.txt"),
+        "page_som" => include_str!("prompts/page_som.txt"),
         "imagined" => include_str!("prompts/imagined.txt"),
         "refiner_system" => include_str!("prompts/refiner_system.txt"),
         "refiner_user" => include_str!("prompts/refiner_user.txt"),
@@ -83,6 +87,35 @@ pub fn placeholders(name: &str) -> &'static [&'static str] {
         "describer_user" => &["action", "element", "url_before", "url_after", "difference"],
         "explore_query" => &["url", "title", "field"],
         _ => &[],
+    }
+}
+
+/// Which picture of the page a role gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sight {
+    /// The plain screenshot, when the step has one.
+    #[default]
+    Screenshot,
+    /// The screenshot with every interactive element boxed and labelled with
+    /// its id, and a note saying so; the plain one when the step has none.
+    SetOfMark,
+    /// No picture (text-only models), and a note saying the page is text.
+    TextOnly,
+}
+
+/// How a role looks at the page: which picture, and how closely.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Look {
+    pub sight: Sight,
+    pub detail: ImageDetail,
+}
+
+impl From<ImageDetail> for Look {
+    fn from(detail: ImageDetail) -> Look {
+        Look {
+            sight: Sight::Screenshot,
+            detail,
+        }
     }
 }
 
@@ -163,24 +196,45 @@ impl Prompts {
         )
     }
 
-    /// Shared context text and screenshot (the prefix every role shares),
-    /// then the role's instructions; the caller appends its own tail.
-    fn prefix(&self, instructions: &str, ctx: &StepContext, detail: ImageDetail) -> Vec<Part> {
+    /// Shared context text and picture (the prefix every role that looks the
+    /// same way shares), then the role's instructions; the caller appends its
+    /// own tail.
+    fn prefix(&self, instructions: &str, ctx: &StepContext, look: Look) -> Vec<Part> {
         let mut parts = vec![Part::Text(self.context(ctx))];
-        if let Some(png) = &ctx.screenshot {
-            parts.push(image(png, detail));
-        }
+        parts.extend(self.picture(ctx, look));
         parts.push(Part::Text(self.template(instructions).to_string()));
         parts
+    }
+
+    /// The page's picture as `look` asks for it, with the note that explains
+    /// a marked picture or the lack of one.
+    fn picture(&self, ctx: &StepContext, look: Look) -> Vec<Part> {
+        let plain = || {
+            ctx.screenshot
+                .iter()
+                .map(|png| image(png, look.detail))
+                .collect()
+        };
+        match look.sight {
+            Sight::Screenshot => plain(),
+            Sight::TextOnly => vec![Part::Text(self.template("page_text_only").to_string())],
+            Sight::SetOfMark => match &ctx.observation.som_screenshot {
+                Some(shot) if !shot.png.is_empty() => vec![
+                    image(&Png(std::sync::Arc::new(shot.png.clone())), look.detail),
+                    Part::Text(self.template("page_som").to_string()),
+                ],
+                _ => plain(),
+            },
+        }
     }
 
     pub fn policy(
         &self,
         ctx: &StepContext,
         chain: &[ImaginedStep],
-        detail: ImageDetail,
+        look: impl Into<Look>,
     ) -> Vec<Message> {
-        let mut parts = self.prefix("policy_system", ctx, detail);
+        let mut parts = self.prefix("policy_system", ctx, look.into());
         if !chain.is_empty() {
             parts.push(Part::Text(
                 self.fill("imagined", &[("chain", &chain_text(chain))]),
@@ -193,9 +247,9 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         candidates: &[Action],
-        detail: ImageDetail,
+        look: impl Into<Look>,
     ) -> Vec<Message> {
-        let mut parts = self.prefix("refiner_system", ctx, detail);
+        let mut parts = self.prefix("refiner_system", ctx, look.into());
         let list = candidates
             .iter()
             .enumerate()
@@ -220,9 +274,9 @@ impl Prompts {
         ctx: &StepContext,
         chain: &[ImaginedStep],
         action: &Action,
-        detail: ImageDetail,
+        look: impl Into<Look>,
     ) -> Vec<Message> {
-        let mut parts = self.prefix("world_model_system", ctx, detail);
+        let mut parts = self.prefix("world_model_system", ctx, look.into());
         let chain_block = if chain.is_empty() {
             String::new()
         } else {
@@ -243,16 +297,22 @@ impl Prompts {
     }
 
     /// The Dreamer-7B form: the screenshot and one sentence, no system
-    /// prompt; `description` is [`action_description`]'s wording.
+    /// prompt; `description` is [`action_description`]'s wording. Always
+    /// the plain screenshot: Dreamer-7B was trained on unmarked pages.
     pub fn world_model_dreamer(
         &self,
         ctx: &StepContext,
         description: &str,
-        detail: ImageDetail,
+        look: impl Into<Look>,
     ) -> Vec<Message> {
+        let look = look.into();
         let mut parts = Vec::new();
-        if let Some(png) = &ctx.screenshot {
-            parts.push(image(png, detail));
+        if let Some(png) = ctx
+            .screenshot
+            .as_ref()
+            .filter(|_| look.sight != Sight::TextOnly)
+        {
+            parts.push(image(png, look.detail));
         }
         parts.push(Part::Text(
             self.fill("world_model_dreamer", &[("description", description)]),
@@ -264,9 +324,9 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         trajectory: &[ImaginedStep],
-        detail: ImageDetail,
+        look: impl Into<Look>,
     ) -> Vec<Message> {
-        let mut parts = self.prefix("reward_system", ctx, detail);
+        let mut parts = self.prefix("reward_system", ctx, look.into());
         parts.push(Part::Text(
             self.fill("reward_user", &[("trajectory", &chain_text(trajectory))]),
         ));
@@ -275,8 +335,8 @@ impl Prompts {
 
     /// The tree search's value function: the reward model's instructions,
     /// asked about the real current page instead of an imagined trajectory.
-    pub fn value(&self, ctx: &StepContext, detail: ImageDetail) -> Vec<Message> {
-        let mut parts = self.prefix("reward_system", ctx, detail);
+    pub fn value(&self, ctx: &StepContext, look: impl Into<Look>) -> Vec<Message> {
+        let mut parts = self.prefix("reward_system", ctx, look.into());
         parts.push(Part::Text(self.fill("value_user", &[])));
         vec![Message::user(parts)]
     }
@@ -459,6 +519,65 @@ mod tests {
         }
         let instructions = |m: &[Message]| m[0].parts[2].clone();
         assert_ne!(instructions(&requests[0]), instructions(&requests[3]));
+    }
+
+    fn look(sight: Sight) -> Look {
+        Look {
+            sight,
+            detail: ImageDetail::Auto,
+        }
+    }
+
+    #[test]
+    fn a_text_only_look_has_no_image_and_says_the_page_is_text() {
+        let (p, c) = (Prompts::default(), ctx());
+        let click = Action::Click { id: ElementId(3) };
+        for m in [
+            p.policy(&c, &[], look(Sight::TextOnly)),
+            p.refiner(&c, std::slice::from_ref(&click), look(Sight::TextOnly)),
+            p.world_model(&c, &[], &click, look(Sight::TextOnly)),
+            p.reward(&c, &[], look(Sight::TextOnly)),
+            p.world_model_dreamer(&c, "clicking", look(Sight::TextOnly)),
+        ] {
+            assert!(
+                m[0].parts.iter().all(|part| matches!(part, Part::Text(_))),
+                "{m:?}"
+            );
+        }
+        let text = p.policy(&c, &[], look(Sight::TextOnly))[0].text();
+        assert!(
+            text.contains("THE PAGE IS GIVEN AS TEXT ONLY")
+                && text.contains("[3] [button] [Add to cart]"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_set_of_mark_look_sends_the_marked_picture_and_explains_the_marks() {
+        let p = Prompts::default();
+        let mut c = ctx();
+        let mut obs = (*c.observation).clone();
+        obs.som_screenshot = Some(crate::domain::Screenshot { png: vec![9, 9, 9] });
+        c.observation = Arc::new(obs);
+        let m = p.policy(&c, &[], look(Sight::SetOfMark));
+        let Part::Image { png, .. } = &m[0].parts[1] else {
+            panic!("the picture follows the context: {m:?}");
+        };
+        assert_eq!(png.0.as_slice(), &[9, 9, 9], "the marked screenshot");
+        assert!(m[0].text().contains("Set-of-Mark"), "{}", m[0].text());
+        let plain = p.policy(&c, &[], look(Sight::Screenshot));
+        assert!(!plain[0].text().contains("Set-of-Mark"));
+        let dreamer = p.world_model_dreamer(&c, "clicking", look(Sight::SetOfMark));
+        assert!(
+            matches!(&dreamer[0].parts[0], Part::Image { png, .. } if png.0.as_slice() == [1, 2]),
+            "Dreamer-7B gets the plain screenshot"
+        );
+        // Without a marked picture in the step, the plain one and no note.
+        let fallback = p.policy(&ctx(), &[], look(Sight::SetOfMark));
+        assert!(
+            matches!(&fallback[0].parts[1], Part::Image { png, .. } if png.0.as_slice() == [1, 2])
+        );
+        assert!(!fallback[0].text().contains("Set-of-Mark"));
     }
 
     #[test]

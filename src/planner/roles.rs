@@ -125,6 +125,9 @@ pub struct Roles {
     pub reward: Arc<dyn Reward>,
     /// A one-line description per role, for sessions and the status bar.
     pub describe: RoleNames,
+    /// Whether a role looks at Set-of-Mark screenshots, so each observation
+    /// captures one beside the plain screenshot.
+    pub som: bool,
 }
 
 #[derive(Debug, Clone, Default, serde::Serialize)]

@@ -204,6 +204,7 @@ pub fn scripted_roles(
         world_model: std::sync::Arc::new(LlmWorldModel(role.clone())),
         reward: std::sync::Arc::new(LlmReward(role)),
         describe: dreamscope::planner::RoleNames::default(),
+        som: false,
     }
 }
 
