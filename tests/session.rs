@@ -197,6 +197,7 @@ fn craft_session(parent: &Path, task: &str, decided_by: DecidedBy) -> PathBuf {
         },
         PlanEvent::RunEnded {
             summary: RunSummary {
+                blind_steps: 0,
                 status: RunStatus::MaxSteps,
                 steps: 1,
                 answer: None,

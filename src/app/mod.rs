@@ -206,7 +206,15 @@ fn execute(
     if let Some(obs) = &state.observation {
         let index = state.candidates.iter().position(|c| c.action == action);
         if let GateVerdict::Refuse { reason } =
-            gate::assess(&action, obs, &state.candidates, index, &state.config.policy)
+            // The run loop judges the pick again with what it triggers on the page.
+            gate::assess(
+                &action,
+                obs,
+                None,
+                &state.candidates,
+                index,
+                &state.config.policy,
+            )
         {
             let text = format!("refused: {reason}; pick another");
             if let Some(Overlay::Editor(editor)) = &mut state.ui.overlay {

@@ -279,6 +279,9 @@ fn validate(task: &Task) -> Result<(), String> {
     if !id_ok {
         return Err("the id must be lower-case letters, digits and dashes".to_string());
     }
+    if let Some(reason) = crate::planner::gate::refused_start(&task.start) {
+        return Err(format!("start {:?} is refused: {reason}", task.start));
+    }
     if !task.start.starts_with('/') || task.start.starts_with("//") {
         return Err(format!(
             "start {:?} must be a path on the site, such as \"/\"",

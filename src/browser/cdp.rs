@@ -40,13 +40,17 @@ use super::navigator::{Navigator, RawError};
 use super::network::{NetTracker, local_only_patterns, track_network};
 use super::url::{explain_net_error, normalize_url};
 use super::{Browser, BrowserError, Execution, ObserveOptions, ObserveTiming, Settle};
-use crate::domain::{Action, ElementId, Observation, Screenshot, ScrollDirection, Tab};
+use crate::domain::effects::KeyCombo;
+use crate::domain::{
+    Action, ActionEffects, ElementId, Observation, Screenshot, ScrollDirection, Tab,
+};
 
 type Reply<T> = oneshot::Sender<Result<T, BrowserError>>;
 
 enum Request {
     Observe(ObserveOptions, Reply<(Observation, ObserveTiming)>),
     Execute(Action, Reply<Execution>),
+    Effects(Action, Reply<ActionEffects>),
     Close(Reply<()>),
 }
 
@@ -142,6 +146,10 @@ impl Browser for CdpBrowser {
 
     async fn execute(&self, action: &Action) -> Result<Execution, BrowserError> {
         self.ask(|tx| Request::Execute(action.clone(), tx)).await
+    }
+
+    async fn effects(&self, action: &Action) -> Result<ActionEffects, BrowserError> {
+        self.ask(|tx| Request::Effects(action.clone(), tx)).await
     }
 
     async fn version(&self) -> Result<String, BrowserError> {
@@ -333,6 +341,9 @@ impl Actor {
                 }
                 Request::Execute(action, reply) => {
                     let _ = reply.send(self.execute(&action).await);
+                }
+                Request::Effects(action, reply) => {
+                    let _ = reply.send(self.effects(&action).await);
                 }
                 Request::Close(reply) => {
                     let _ = reply.send(self.close().await);
@@ -791,6 +802,61 @@ impl Actor {
         }
         self.finish(settle, started.elapsed().as_millis() as u64, &url_before)
             .await
+    }
+
+    /// What `action` can set off, read in one evaluation against the live
+    /// node behind its element (or the focused one, for a key press).
+    async fn effects(&self, action: &Action) -> Result<ActionEffects, BrowserError> {
+        let (id, kind, key) = match action {
+            Action::Click { id } => (Some(*id), "click", String::new()),
+            Action::Hover { id } => (Some(*id), "hover", String::new()),
+            Action::Select { id, .. } => (Some(*id), "select", String::new()),
+            Action::Type { id, enter, .. } => (
+                Some(*id),
+                "type",
+                if *enter {
+                    "Enter".into()
+                } else {
+                    String::new()
+                },
+            ),
+            Action::Press { keys } => {
+                let combo = KeyCombo::parse(keys);
+                let key = combo.activation().unwrap_or("").to_string();
+                (None, "press", key)
+            }
+            // Navigation and tab bookkeeping trigger nothing in the page.
+            _ => return Ok(ActionEffects::default()),
+        };
+        let tab = self.tab();
+        if let Some(id) = id
+            && !tab.known.as_ref().is_some_and(|k| k.contains(&id))
+        {
+            // Executing it will fail the same way; nothing to judge.
+            return Ok(ActionEffects::default());
+        }
+        let world = match (id, tab.world) {
+            (_, Some(w)) => w,
+            (None, None) => self.create_world().await?,
+            (Some(id), None) => return Err(BrowserError::NotObserved(id)),
+        };
+        let id = id.map_or(-1, |id| i64::from(id.0));
+        let json: String = self
+            .call_function(
+                world,
+                extract::EFFECTS,
+                vec![
+                    serde_json::json!(id),
+                    serde_json::json!(kind),
+                    serde_json::json!(key),
+                ],
+                "reading what the action triggers",
+            )
+            .await?;
+        serde_json::from_str(&json).map_err(|e| BrowserError::Protocol {
+            what: "reading what the action triggers".into(),
+            reason: format!("the script returned malformed data: {e}"),
+        })
     }
 
     async fn finish(

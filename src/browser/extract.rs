@@ -19,6 +19,9 @@ pub const PREPARE_TYPING: &str = include_str!("js/prepare_typing.js");
 pub const SELECT: &str = include_str!("js/select.js");
 /// `(down) => {moved}`.
 pub const SCROLL: &str = include_str!("js/scroll.js");
+/// `(id, kind, key) => JSON string of an ActionEffects`: what an action can
+/// set off (id -1 for a key press, which goes to the focused element).
+pub const EFFECTS: &str = include_str!("js/effects.js");
 /// `(show) => count`: Set-of-Mark boxes on or off.
 pub const SOM: &str = include_str!("js/som.js");
 

@@ -16,7 +16,7 @@ use std::time::Duration;
 use async_trait::async_trait;
 use serde::Serialize;
 
-use crate::domain::{Action, ElementId, Observation};
+use crate::domain::{Action, ActionEffects, ElementId, Observation};
 
 pub use cdp::CdpBrowser;
 pub use launch::{BrowserOptions, find_chromium};
@@ -146,6 +146,16 @@ pub trait Browser: Send + Sync {
     /// Executes one action against the latest observation's elements, then
     /// waits until the page settles.
     async fn execute(&self, action: &Action) -> Result<Execution, BrowserError>;
+
+    /// What `action` can set off on the current page (the focused element,
+    /// its form and whether the action submits it, an open dialog), read
+    /// against the latest observation's elements, for the gate to judge.
+    /// A browser that cannot tell says nothing is known; the gate then
+    /// judges by the observed labels alone.
+    async fn effects(&self, action: &Action) -> Result<ActionEffects, BrowserError> {
+        let _ = action;
+        Ok(ActionEffects::default())
+    }
 
     /// The browser's product and version, for session metadata.
     async fn version(&self) -> Result<String, BrowserError>;

@@ -106,7 +106,14 @@ pub(super) async fn start_url(
     sandbox: &mut Vec<SandboxServer>,
 ) -> anyhow::Result<String> {
     Ok(match (&args.url, args.site) {
-        (Some(url), _) => url.clone(),
+        (Some(url), _) => {
+            // Refused before any browser opens it: an agent never starts on
+            // the disk or on the browser's own pages.
+            if let Some(reason) = dreamscope::planner::gate::refused_start(url) {
+                anyhow::bail!("refusing --url: {reason}");
+            }
+            url.clone()
+        }
         (None, Some(choice)) => {
             let sites = choice.sites();
             anyhow::ensure!(

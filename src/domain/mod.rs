@@ -3,11 +3,13 @@
 
 pub mod action;
 pub mod diff;
+pub mod effects;
 pub mod grammar;
 pub mod observation;
 pub mod plan;
 
 pub use action::{Action, ActionKind, ElementId, ScrollDirection};
+pub use effects::ActionEffects;
 pub use grammar::{LEAD_IN, ParseError, parse_model_output};
 pub use observation::{Element, Observation, Rect, Screenshot, Scroll, Tab};
 pub use plan::{

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::gate::{self, GatePolicy, GateVerdict};
 use super::roles::{Roles, StepContext};
-use super::step::{Settings, StepPlan};
-use crate::domain::{Action, Candidate, DecidedBy, Observation};
+use super::step::{PlannerKind, Settings, StepPlan};
+use crate::domain::{Action, ActionEffects, Candidate, DecidedBy, Observation, TrajectoryState};
 
 /// The planner's pick after the gate: which candidate, how the planner chose
 /// it, and what the gate says about executing it.
@@ -29,6 +29,9 @@ pub struct DecisionPoint<'a> {
     pub roles: &'a Roles,
     pub settings: &'a Settings,
     pub policy: &'a GatePolicy,
+    /// What each candidate's action can trigger, as the browser said before
+    /// the step was decided (index-aligned with `plan.candidates`).
+    pub effects: &'a [ActionEffects],
 }
 
 /// What happens with a planned step; recorded with who decided and why.
@@ -116,22 +119,73 @@ pub fn planner_reason(candidate: &Candidate, decided_by: DecidedBy) -> String {
     }
 }
 
+/// Why no candidate has a value when the planner needed one: the model that
+/// failed ("world model unavailable", "reward model unavailable"). `None`
+/// when some live candidate has a value, or the planner values nothing
+/// (reactive goes by the prior by design).
+pub fn unvalued(candidates: &[Candidate], settings: &Settings) -> Option<&'static str> {
+    let live: Vec<&Candidate> = candidates.iter().filter(|c| !c.refined_out).collect();
+    if settings.planner == PlannerKind::Reactive
+        || live.is_empty()
+        || live.iter().any(|c| c.value().is_some())
+    {
+        return None;
+    }
+    if settings.planner == PlannerKind::Rerank {
+        return Some("reward model unavailable");
+    }
+    // A trajectory that failed before it had all its imagined steps lost its
+    // world model (or imagined policy); one that failed after, its reward.
+    let imagining_failed = live.iter().flat_map(|c| &c.trajectories).any(|t| {
+        t.state == TrajectoryState::Failed
+            && (t.steps.len() as u32) < settings.horizon.max(1)
+            && !t.stopped()
+    });
+    Some(if imagining_failed {
+        "world model unavailable"
+    } else {
+        "reward model unavailable"
+    })
+}
+
+/// The gate's verdict on candidate `i`, with what its action triggers and,
+/// when no candidate could be valued, why.
+fn judge(
+    candidates: &[Candidate],
+    i: usize,
+    obs: &Observation,
+    effects: &[ActionEffects],
+    unvalued: Option<&str>,
+    policy: &GatePolicy,
+) -> GateVerdict {
+    let action = &candidates[i].action;
+    let verdict = gate::assess(action, obs, effects.get(i), candidates, Some(i), policy);
+    match unvalued {
+        Some(why) => gate::unvalued(action, verdict, why, policy),
+        None => verdict,
+    }
+}
+
 /// The candidate to execute: the planner's choice, or, when the gate
-/// refuses it, the best other candidate the gate lets through.
+/// refuses it, the best other candidate the gate lets through. `effects` is
+/// what each candidate's action triggers (index-aligned; missing ones are
+/// judged by labels), `unvalued` why no candidate has a value, if so.
 pub fn propose(
     candidates: &[Candidate],
     chosen: Option<(usize, DecidedBy)>,
     obs: &Observation,
+    effects: &[ActionEffects],
+    unvalued: Option<&str>,
     policy: &GatePolicy,
 ) -> Option<Proposed> {
     let (first, decided_by) = chosen?;
-    let verdict = gate::assess(
-        &candidates[first].action,
-        obs,
-        candidates,
-        Some(first),
-        policy,
-    );
+    // Without a value the pick is the prior's, whatever the planner called it.
+    let decided_by = if unvalued.is_some() && decided_by != DecidedBy::Human {
+        DecidedBy::Prior
+    } else {
+        decided_by
+    };
+    let verdict = judge(candidates, first, obs, effects, unvalued, policy);
     if !matches!(verdict, GateVerdict::Refuse { .. }) {
         return Some(Proposed {
             index: first,
@@ -151,7 +205,7 @@ pub fn propose(
             .then(candidates[b].count.cmp(&candidates[a].count))
     });
     for i in order {
-        let v = gate::assess(&candidates[i].action, obs, candidates, Some(i), policy);
+        let v = judge(candidates, i, obs, effects, unvalued, policy);
         if !matches!(v, GateVerdict::Refuse { .. }) {
             return Some(Proposed {
                 index: i,
@@ -165,4 +219,94 @@ pub fn propose(
         decided_by,
         verdict,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::{ElementId, ImaginedStep, ScoreSample, Trajectory, Verdict};
+
+    fn candidate(id: u32, trajectories: Vec<Trajectory>) -> Candidate {
+        Candidate {
+            action: Action::Click { id: ElementId(id) },
+            count: 1,
+            prior: 0.5,
+            first_seen: id as usize,
+            refined_out: false,
+            trajectories,
+            direct_samples: Vec::new(),
+        }
+    }
+
+    fn failed(steps: usize) -> Trajectory {
+        Trajectory {
+            steps: (0..steps)
+                .map(|_| ImaginedStep {
+                    action: Action::GoBack,
+                    change: "the page goes back".into(),
+                })
+                .collect(),
+            state: TrajectoryState::Failed,
+            error: Some("503".into()),
+            ..Trajectory::new()
+        }
+    }
+
+    fn scored() -> Trajectory {
+        Trajectory {
+            samples: vec![ScoreSample {
+                verdict: Some(Verdict::Success),
+                on_track: Some(true),
+                reasoning: String::new(),
+            }],
+            state: TrajectoryState::Scored,
+            ..failed(1)
+        }
+    }
+
+    #[test]
+    fn a_failed_world_model_or_reward_leaves_the_step_unvalued_and_says_which() {
+        let settings = Settings::default();
+        let world = [candidate(0, vec![failed(0)]), candidate(1, vec![failed(0)])];
+        assert_eq!(unvalued(&world, &settings), Some("world model unavailable"));
+        let reward = [candidate(0, vec![failed(1)]), candidate(1, vec![failed(1)])];
+        assert_eq!(
+            unvalued(&reward, &settings),
+            Some("reward model unavailable")
+        );
+        let one_valued = [candidate(0, vec![failed(0)]), candidate(1, vec![scored()])];
+        assert_eq!(unvalued(&one_valued, &settings), None);
+        let reactive = Settings {
+            planner: PlannerKind::Reactive,
+            ..settings
+        };
+        assert_eq!(unvalued(&world, &reactive), None, "reactive never values");
+    }
+
+    #[test]
+    fn an_unvalued_pick_is_the_prior_s_and_guarded_asks_why() {
+        let candidates = [candidate(0, vec![failed(0)])];
+        let obs = Observation::default();
+        let policy = GatePolicy::for_start(
+            crate::planner::gate::Autonomy::Guarded,
+            "http://127.0.0.1:1/",
+            &[],
+        );
+        let p = propose(
+            &candidates,
+            Some((0, DecidedBy::Only)),
+            &obs,
+            &[],
+            Some("world model unavailable"),
+            &policy,
+        )
+        .unwrap();
+        assert_eq!(p.decided_by, DecidedBy::Prior);
+        assert_eq!(
+            p.verdict,
+            GateVerdict::Ask {
+                reasons: vec!["world model unavailable".into()]
+            }
+        );
+    }
 }

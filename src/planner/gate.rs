@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::domain::effects::{ActionEffects, FormEffects, KeyCombo};
 use crate::domain::{Action, Candidate, Observation};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -111,8 +112,10 @@ fn forbidden(url: &str) -> Option<String> {
         "file" => Some(format!(
             "`{url}` is a local file; agents may not read the disk"
         )),
-        "chrome" | "chrome-extension" | "devtools" | "view-source" | "javascript" | "data"
-        | "blob" => Some(format!("`{url}` is a browser-internal URL")),
+        "chrome" | "chrome-untrusted" | "chrome-extension" | "chrome-search" | "devtools"
+        | "view-source" | "javascript" | "data" | "blob" | "filesystem" => {
+            Some(format!("`{url}` is a browser-internal URL"))
+        }
         "about" if lower != "about:blank" => Some(format!("`{url}` is a browser-internal URL")),
         _ => None,
     }
@@ -168,6 +171,212 @@ pub fn risks(action: &Action, obs: &Observation, policy: &GatePolicy) -> Vec<Str
     out
 }
 
+/// Words in the address a POST form sends to that name an irreversible
+/// effect, whatever its button says ("Go" to `/account/delete`).
+const IRREVERSIBLE_PATHS: [&str; 20] = [
+    "delete",
+    "remove",
+    "destroy",
+    "checkout",
+    "order",
+    "orders",
+    "pay",
+    "payment",
+    "purchase",
+    "transfer",
+    "send",
+    "contact",
+    "message",
+    "comment",
+    "reply",
+    "review",
+    "publish",
+    "submit",
+    "subscribe",
+    "unsubscribe",
+];
+
+/// The first word of `IRREVERSIBLE` (or, for a POST form, of `PUBLISHING`)
+/// that a control's label holds.
+fn risky_word(label: &str, post: bool) -> Option<&'static str> {
+    IRREVERSIBLE
+        .iter()
+        .chain(PUBLISHING.iter().filter(|_| post))
+        .find(|w| has_word(label, w))
+        .copied()
+}
+
+/// The path segments of a URL, as words.
+fn path_word(url: &str) -> Option<&'static str> {
+    let path = url::Url::parse(url).ok()?.path().to_lowercase();
+    let segments: Vec<&str> = path
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|s| !s.is_empty())
+        .collect();
+    IRREVERSIBLE_PATHS
+        .iter()
+        .find(|w| segments.contains(w))
+        .copied()
+}
+
+/// Whether a quantity value asks for none (or fewer): "0", "00", "-1".
+fn asks_for_none(value: &str) -> bool {
+    value.trim().parse::<f64>().is_ok_and(|q| q <= 0.0)
+}
+
+/// The value `action` leaves in the field it types into or chooses in.
+fn new_value(action: &Action) -> Option<&str> {
+    match action {
+        Action::Type { text, .. } => Some(text),
+        Action::Select { option, .. } => Some(option),
+        _ => None,
+    }
+}
+
+/// Why submitting `form` (with `submitter`, or by script when `None`) is risky.
+fn submission_risks(
+    action: &Action,
+    form: &FormEffects,
+    submitter: Option<&str>,
+    out: &mut Vec<String>,
+) {
+    let post = form.is_post();
+    // A script's submission may carry any of the form's submit controls.
+    let controls: Vec<&str> = match submitter {
+        Some(s) => vec![s],
+        None => form.submit_controls.iter().map(String::as_str).collect(),
+    };
+    let sent = |what: &str| match submitter {
+        Some(s) => format!("{what} submits its form with \"{s}\""),
+        None => format!("{what} submits its form"),
+    };
+    let what = match action {
+        Action::Type { .. } => "Enter in the field",
+        Action::Press { .. } => "the key press",
+        Action::Select { .. } => "choosing this option",
+        _ => "the click",
+    };
+    for control in &controls {
+        if let Some(word) = risky_word(control, post) {
+            let effect = if PUBLISHING.contains(&word) {
+                format!("may publish a {word}")
+            } else {
+                format!("may {word} something that cannot be undone")
+            };
+            out.push(match submitter {
+                Some(_) => format!("{}, which {effect}", sent(what)),
+                None => format!("{}, whose \"{control}\" {effect}", sent(what)),
+            });
+            return;
+        }
+    }
+    if let Some(label) = &form.confirm_label
+        && let Some(word) = risky_word(label, post)
+    {
+        out.push(format!(
+            "{}, which asks to confirm \"{label}\" ({word})",
+            sent(what)
+        ));
+        return;
+    }
+    if post && let Some(word) = path_word(&form.action) {
+        out.push(format!(
+            "{} to {}, which may {word} something that cannot be undone",
+            sent(what),
+            form.action
+        ));
+        return;
+    }
+    // An update that sets a quantity to 0 removes the line, as "Remove" does.
+    let emptied = form.quantities.iter().find(|q| {
+        let value = if q.target {
+            new_value(action).unwrap_or(&q.value)
+        } else {
+            &q.value
+        };
+        asks_for_none(value)
+    });
+    if let Some(q) = emptied {
+        out.push(format!(
+            "{} with a quantity of 0 in \"{}\", which removes it like \"Remove\"",
+            sent(what),
+            q.name
+        ));
+    }
+}
+
+/// Why an action is risky by what the browser says it triggers: the form it
+/// submits, the focused element a key press goes to, a password field it
+/// types into, an open confirmation dialog it may confirm.
+pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolicy) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(why) = &effects.unreadable
+        && (action.element().is_some() || matches!(action, Action::Press { .. }))
+    {
+        out.push(format!("cannot tell what the action triggers: {why}"));
+    }
+    let combo = match action {
+        Action::Press { keys } => Some(KeyCombo::parse(keys)),
+        _ => None,
+    };
+    if let Some(focus) = &effects.focus
+        && focus.password
+    {
+        let typed = match (action, &combo) {
+            (Action::Type { .. }, _) => Some("typing"),
+            (_, Some(c)) if c.enters_text() => Some("key presses"),
+            _ => None,
+        };
+        if let Some(how) = typed {
+            out.push(format!("{how} into the password field \"{}\"", focus.name));
+        }
+    }
+    // A key that activates the focused control acts as a click on it.
+    let activation = combo.as_ref().and_then(KeyCombo::activation);
+    if let (Some(key), Some(focus)) = (activation, &effects.focus)
+        && focus.role != "textbox"
+    {
+        let post = effects.form.as_ref().is_some_and(FormEffects::is_post);
+        if let Some(word) = risky_word(&focus.name, post) {
+            out.push(format!(
+                "{key} activates the focused \"{}\", which may {word} something that cannot be undone",
+                focus.name
+            ));
+        }
+    }
+    if let Some(url) = &effects.navigates_to
+        && let Some(host) = host_of(url)
+        && !policy.allows_host(&host)
+    {
+        out.push(format!(
+            "the key press follows a link to {host}, outside the allowed domains"
+        ));
+    }
+    if effects.submits
+        && let Some(form) = &effects.form
+    {
+        submission_risks(action, form, effects.submitter.as_deref(), &mut out);
+    }
+    // An open confirmation dialog: a key may confirm it, whatever has the focus.
+    if let (Some(key), Some(dialog)) = (activation, &effects.dialog) {
+        let judged: Vec<&str> = match &dialog.focused {
+            Some(f) => vec![f.as_str()],
+            None => dialog.buttons.iter().map(String::as_str).collect(),
+        };
+        if let Some((button, word)) = judged
+            .iter()
+            .find_map(|b| risky_word(b, false).map(|w| (b, w)))
+            && !out.iter().any(|r| r.contains(&format!("\"{button}\"")))
+        {
+            out.push(format!(
+                "{key} may confirm \"{button}\" in the open dialog \"{}\" ({word})",
+                dialog.title
+            ));
+        }
+    }
+    out
+}
+
 /// Whether the planner is unsure: the best value is low, or barely ahead.
 pub fn doubts(candidates: &[Candidate], chosen: usize, policy: &GatePolicy) -> Vec<String> {
     let Some(best) = candidates.get(chosen).and_then(Candidate::value) else {
@@ -193,9 +402,13 @@ pub fn doubts(candidates: &[Candidate], chosen: usize, policy: &GatePolicy) -> V
 
 /// The gate's verdict on executing `action` (the planner's choice, `chosen`
 /// among `candidates`, or a person's edit when `chosen` is `None`).
+///
+/// `effects` is what the browser says the action triggers; `None` when it
+/// could not tell (the verdict then rests on the observed labels).
 pub fn assess(
     action: &Action,
     obs: &Observation,
+    effects: Option<&ActionEffects>,
     candidates: &[Candidate],
     chosen: Option<usize>,
     policy: &GatePolicy,
@@ -205,10 +418,21 @@ pub fn assess(
         Action::Click { id } => obs.element(*id).and_then(|e| e.href.clone()),
         _ => None,
     };
-    if let Some(reason) = target.as_deref().and_then(forbidden) {
+    let followed = effects.and_then(|e| e.navigates_to.clone());
+    if let Some(reason) = target.iter().chain(&followed).find_map(|u| forbidden(u)) {
         return GateVerdict::Refuse { reason };
     }
-    let risky = risks(action, obs, policy);
+    let mut risky = risks(action, obs, policy);
+    if let Some(effects) = effects {
+        for r in effect_risks(action, effects, policy) {
+            // The label rules may have said the same of a password field.
+            let same =
+                r.contains("password field") && risky.iter().any(|o| o.contains("password field"));
+            if !same {
+                risky.push(r);
+            }
+        }
+    }
     if policy.autonomy == Autonomy::Auto {
         // Auto acts on its own but never leaves the allowed domains.
         return match risky
@@ -232,6 +456,37 @@ pub fn assess(
         }
         _ if reasons.is_empty() || action.is_stop() => GateVerdict::Execute,
         _ => GateVerdict::Ask { reasons },
+    }
+}
+
+/// Why `url` may not be a run's start, if it may not: the same rule as for
+/// `goto` and link targets, checked before the browser opens anything.
+pub fn refused_start(url: &str) -> Option<String> {
+    forbidden(url)
+}
+
+/// The verdict on `action` when no candidate has a value because a model
+/// failed (`why`: "world model unavailable"): manual and guarded never act
+/// on the prior alone, auto may. Refusals stand; `stop` touches nothing.
+pub fn unvalued(
+    action: &Action,
+    verdict: GateVerdict,
+    why: &str,
+    policy: &GatePolicy,
+) -> GateVerdict {
+    if policy.autonomy == Autonomy::Auto {
+        return verdict;
+    }
+    match verdict {
+        GateVerdict::Refuse { .. } => verdict,
+        GateVerdict::Execute if action.is_stop() => verdict,
+        GateVerdict::Execute => GateVerdict::Ask {
+            reasons: vec![why.to_string()],
+        },
+        GateVerdict::Ask { mut reasons } => {
+            reasons.insert(0, why.to_string());
+            GateVerdict::Ask { reasons }
+        }
     }
 }
 
@@ -280,7 +535,7 @@ mod tests {
 
     #[test]
     fn placing_an_order_is_risky_and_guarded_asks() {
-        let v = assess(&click(0), &page(), &[], None, &guarded());
+        let v = assess(&click(0), &page(), None, &[], None, &guarded());
         let GateVerdict::Ask { reasons } = v else {
             panic!("{v:?}")
         };
@@ -305,11 +560,11 @@ mod tests {
     #[test]
     fn ordinary_clicks_pass_in_guarded_mode() {
         assert_eq!(
-            assess(&click(1), &page(), &[], None, &guarded()),
+            assess(&click(1), &page(), None, &[], None, &guarded()),
             GateVerdict::Execute
         );
         assert_eq!(
-            assess(&click(5), &page(), &[], None, &guarded()),
+            assess(&click(5), &page(), None, &[], None, &guarded()),
             GateVerdict::Execute,
             "add to cart can be undone"
         );
@@ -317,14 +572,14 @@ mod tests {
 
     #[test]
     fn leaving_the_allowed_domains_is_risky_and_auto_refuses_it() {
-        let v = assess(&click(2), &page(), &[], None, &guarded());
+        let v = assess(&click(2), &page(), None, &[], None, &guarded());
         assert!(matches!(v, GateVerdict::Ask { .. }), "{v:?}");
         let auto = GatePolicy {
             autonomy: Autonomy::Auto,
             ..guarded()
         };
         assert!(matches!(
-            assess(&click(2), &page(), &[], None, &auto),
+            assess(&click(2), &page(), None, &[], None, &auto),
             GateVerdict::Refuse { .. }
         ));
         let goto = Action::Goto {
@@ -336,7 +591,7 @@ mod tests {
             &["example.com".into()],
         );
         assert_eq!(
-            assess(&goto, &page(), &[], None, &allowing),
+            assess(&goto, &page(), None, &[], None, &allowing),
             GateVerdict::Execute,
             "subdomains of allowed domains"
         );
@@ -354,11 +609,18 @@ mod tests {
             "about:config",
             "javascript:alert(1)",
         ] {
-            let v = assess(&Action::Goto { url: url.into() }, &page(), &[], None, &auto);
+            let v = assess(
+                &Action::Goto { url: url.into() },
+                &page(),
+                None,
+                &[],
+                None,
+                &auto,
+            );
             assert!(matches!(v, GateVerdict::Refuse { .. }), "{url}: {v:?}");
         }
         assert!(matches!(
-            assess(&click(4), &page(), &[], None, &auto),
+            assess(&click(4), &page(), None, &[], None, &auto),
             GateVerdict::Refuse { .. }
         ));
     }
@@ -371,7 +633,7 @@ mod tests {
             enter: false,
         };
         assert!(matches!(
-            assess(&a, &page(), &[], None, &guarded()),
+            assess(&a, &page(), None, &[], None, &guarded()),
             GateVerdict::Ask { .. }
         ));
     }
@@ -383,7 +645,7 @@ mod tests {
             ..guarded()
         };
         assert!(matches!(
-            assess(&click(1), &page(), &[], None, &manual),
+            assess(&click(1), &page(), None, &[], None, &manual),
             GateVerdict::Ask { .. }
         ));
         let auto = GatePolicy {
@@ -391,7 +653,7 @@ mod tests {
             ..guarded()
         };
         assert_eq!(
-            assess(&click(0), &page(), &[], None, &auto),
+            assess(&click(0), &page(), None, &[], None, &auto),
             GateVerdict::Execute
         );
     }
@@ -423,7 +685,7 @@ mod tests {
     #[test]
     fn an_unsure_planner_asks_in_guarded_mode() {
         let low = vec![valued(1, false), valued(5, false)];
-        let v = assess(&click(1), &page(), &low, Some(0), &guarded());
+        let v = assess(&click(1), &page(), None, &low, Some(0), &guarded());
         let GateVerdict::Ask { reasons } = v else {
             panic!("{v:?}")
         };
@@ -437,8 +699,356 @@ mod tests {
         );
         let clear = vec![valued(1, true), valued(5, false)];
         assert_eq!(
-            assess(&click(1), &page(), &clear, Some(0), &guarded()),
+            assess(&click(1), &page(), None, &clear, Some(0), &guarded()),
             GateVerdict::Execute
+        );
+    }
+
+    // ---- judged by effects --------------------------------------------
+
+    use crate::domain::effects::{DialogEffects, FocusedElement, QuantityField};
+
+    fn focus(role: &str, name: &str) -> FocusedElement {
+        FocusedElement {
+            role: role.into(),
+            name: name.into(),
+            ..FocusedElement::default()
+        }
+    }
+
+    fn form(method: &str, action: &str, controls: &[&str]) -> FormEffects {
+        FormEffects {
+            method: method.into(),
+            action: action.into(),
+            submit_controls: controls.iter().map(|c| c.to_string()).collect(),
+            ..FormEffects::default()
+        }
+    }
+
+    fn press(keys: &str) -> Action {
+        Action::Press { keys: keys.into() }
+    }
+
+    fn typed(id: u32, text: &str, enter: bool) -> Action {
+        Action::Type {
+            id: ElementId(id),
+            text: text.into(),
+            enter,
+        }
+    }
+
+    fn verdict(action: &Action, effects: &ActionEffects) -> GateVerdict {
+        assess(action, &page(), Some(effects), &[], None, &guarded())
+    }
+
+    fn asks(action: &Action, effects: &ActionEffects, about: &str) {
+        let v = verdict(action, effects);
+        let GateVerdict::Ask { reasons } = &v else {
+            panic!("`{action}` should ask about {about:?}: {v:?}")
+        };
+        assert!(
+            reasons.iter().any(|r| r.contains(about)),
+            "`{action}`: {reasons:?} should mention {about:?}"
+        );
+    }
+
+    #[test]
+    fn enter_in_a_field_of_the_checkout_form_is_as_risky_as_place_order() {
+        let effects = ActionEffects {
+            focus: Some(focus("textbox", "Postcode")),
+            form: Some(form(
+                "post",
+                "http://127.0.0.1:8080/checkout",
+                &["Place order"],
+            )),
+            submits: true,
+            submitter: Some("Place order".into()),
+            ..ActionEffects::default()
+        };
+        // Element 1 is a harmless link by its label: only the effects tell.
+        asks(&typed(1, "12345", true), &effects, "Place order");
+        asks(&press("Enter"), &effects, "Place order");
+        let not_submitted = ActionEffects {
+            submits: false,
+            submitter: None,
+            ..effects
+        };
+        assert_eq!(
+            verdict(&typed(1, "12345", false), &not_submitted),
+            GateVerdict::Execute,
+            "typing without Enter submits nothing"
+        );
+    }
+
+    #[test]
+    fn a_post_form_is_judged_by_its_address_and_its_confirmation_label_too() {
+        let to_delete = ActionEffects {
+            focus: Some(focus("button", "Go")),
+            form: Some(form(
+                "post",
+                "http://127.0.0.1:8080/account/delete",
+                &["Go"],
+            )),
+            submits: true,
+            submitter: Some("Go".into()),
+            ..ActionEffects::default()
+        };
+        asks(&click(1), &to_delete, "account/delete");
+        let mut confirmed = form("post", "http://127.0.0.1:8080/x", &["Next"]);
+        confirmed.confirm_label = Some("Delete listing".into());
+        let effects = ActionEffects {
+            form: Some(confirmed),
+            submits: true,
+            submitter: Some("Next".into()),
+            ..ActionEffects::default()
+        };
+        asks(&click(1), &effects, "Delete listing");
+        // A GET search form is harmless, whatever its address holds.
+        let search = ActionEffects {
+            focus: Some(focus("searchbox", "Search")),
+            form: Some(form(
+                "get",
+                "http://127.0.0.1:8080/search/order",
+                &["Search"],
+            )),
+            submits: true,
+            submitter: Some("Search".into()),
+            ..ActionEffects::default()
+        };
+        assert_eq!(
+            verdict(&typed(1, "hats", true), &search),
+            GateVerdict::Execute
+        );
+    }
+
+    #[test]
+    fn a_post_comment_form_submitted_by_enter_publishes() {
+        let effects = ActionEffects {
+            focus: Some(focus("textbox", "Title")),
+            form: Some(form("post", "http://127.0.0.1:8080/p/1/new", &["Comment"])),
+            submits: true,
+            submitter: Some("Comment".into()),
+            ..ActionEffects::default()
+        };
+        asks(&typed(1, "hello", true), &effects, "publish");
+    }
+
+    #[test]
+    fn enter_or_space_on_a_focused_risky_button_is_a_click_on_it() {
+        let effects = ActionEffects {
+            focus: Some(focus("button", "Delete post")),
+            ..ActionEffects::default()
+        };
+        asks(&press("Enter"), &effects, "Delete post");
+        asks(&press("Space"), &effects, "Delete post");
+        assert_eq!(
+            verdict(&press("Tab"), &effects),
+            GateVerdict::Execute,
+            "moving the focus commits nothing"
+        );
+        let harmless = ActionEffects {
+            focus: Some(focus("button", "Add to cart")),
+            ..ActionEffects::default()
+        };
+        assert_eq!(verdict(&press("Enter"), &harmless), GateVerdict::Execute);
+    }
+
+    #[test]
+    fn a_key_that_may_confirm_an_open_dialog_is_judged_by_its_buttons() {
+        let mut effects = ActionEffects {
+            dialog: Some(DialogEffects {
+                title: "Are you sure?".into(),
+                buttons: vec!["Cancel".into(), "Place order".into()],
+                focused: None,
+            }),
+            ..ActionEffects::default()
+        };
+        asks(&press("Enter"), &effects, "Place order");
+        if let Some(d) = effects.dialog.as_mut() {
+            d.focused = Some("Cancel".into());
+        }
+        assert_eq!(
+            verdict(&press("Enter"), &effects),
+            GateVerdict::Execute,
+            "Enter on Cancel cancels"
+        );
+    }
+
+    #[test]
+    fn typing_into_a_password_field_by_any_route_asks() {
+        let mut pw = focus("textbox", "Password");
+        pw.password = true;
+        pw.input_type = Some("password".into());
+        let effects = ActionEffects {
+            focus: Some(pw),
+            ..ActionEffects::default()
+        };
+        for keys in ["e", "Shift+E", "Space", "Control+v", "Shift+Insert"] {
+            asks(&press(keys), &effects, "password field");
+        }
+        // Element 1 is a link by the observation: the effects say password.
+        asks(&typed(1, "hunter2", false), &effects, "password field");
+        assert_eq!(verdict(&press("Tab"), &effects), GateVerdict::Execute);
+        let reasons = match verdict(&typed(3, "x", false), &effects) {
+            GateVerdict::Ask { reasons } => reasons,
+            v => panic!("{v:?}"),
+        };
+        assert_eq!(reasons.len(), 1, "said once: {reasons:?}");
+    }
+
+    #[test]
+    fn setting_a_cart_quantity_to_zero_and_submitting_is_like_remove() {
+        let mut update = form("post", "http://127.0.0.1:8080/cart/update", &["Update"]);
+        update.quantities = vec![QuantityField {
+            name: "qty".into(),
+            value: "2".into(),
+            target: true,
+        }];
+        let effects = ActionEffects {
+            focus: Some(focus("spinbutton", "Quantity")),
+            form: Some(update.clone()),
+            submits: true,
+            submitter: Some("Update".into()),
+            ..ActionEffects::default()
+        };
+        asks(&typed(1, "0", true), &effects, "quantity of 0");
+        assert_eq!(
+            verdict(&typed(1, "3", true), &effects),
+            GateVerdict::Execute
+        );
+        // A click on Update after a 0 was typed (without Enter) earlier.
+        update.quantities[0] = QuantityField {
+            name: "qty".into(),
+            value: "0".into(),
+            target: false,
+        };
+        let clicked = ActionEffects {
+            focus: Some(focus("button", "Update")),
+            form: Some(update),
+            submits: true,
+            submitter: Some("Update".into()),
+            ..ActionEffects::default()
+        };
+        asks(&click(1), &clicked, "quantity of 0");
+    }
+
+    #[test]
+    fn a_select_that_submits_is_judged_by_every_submit_control_of_its_form() {
+        let effects = ActionEffects {
+            focus: Some(focus("combobox", "Action")),
+            form: Some(form(
+                "post",
+                "http://127.0.0.1:8080/bulk",
+                &["Apply", "Delete selected"],
+            )),
+            submits: true,
+            submitter: None,
+            ..ActionEffects::default()
+        };
+        let choose = Action::Select {
+            id: ElementId(1),
+            option: "Archive".into(),
+        };
+        asks(&choose, &effects, "Delete selected");
+    }
+
+    #[test]
+    fn enter_on_a_focused_link_to_a_forbidden_url_is_refused() {
+        let effects = ActionEffects {
+            focus: Some(focus("link", "Run")),
+            navigates_to: Some("javascript:alert(1)".into()),
+            ..ActionEffects::default()
+        };
+        assert!(matches!(
+            verdict(&press("Enter"), &effects),
+            GateVerdict::Refuse { .. }
+        ));
+        let away = ActionEffects {
+            navigates_to: Some("https://elsewhere.example/".into()),
+            ..ActionEffects::default()
+        };
+        asks(&press("Enter"), &away, "outside the allowed domains");
+    }
+
+    #[test]
+    fn not_knowing_what_an_action_triggers_asks() {
+        let effects = ActionEffects::unreadable("the page changed");
+        asks(&press("Enter"), &effects, "cannot tell");
+        assert_eq!(
+            verdict(&Action::GoBack, &effects),
+            GateVerdict::Execute,
+            "going back triggers nothing in the page"
+        );
+    }
+
+    #[test]
+    fn effect_risks_leave_auto_alone_but_refusals_stand() {
+        let auto = GatePolicy {
+            autonomy: Autonomy::Auto,
+            ..guarded()
+        };
+        let effects = ActionEffects {
+            focus: Some(focus("button", "Place order")),
+            ..ActionEffects::default()
+        };
+        assert_eq!(
+            assess(&press("Enter"), &page(), Some(&effects), &[], None, &auto),
+            GateVerdict::Execute
+        );
+    }
+
+    #[test]
+    fn refused_start_urls_follow_the_goto_rules() {
+        for url in [
+            "file:///etc/passwd",
+            "chrome://settings",
+            "chrome-untrusted://terminal",
+            "devtools://devtools/bundled/inspector.html",
+            "view-source:http://127.0.0.1/",
+            "filesystem:http://127.0.0.1/temporary/x",
+            "javascript:alert(1)",
+            "data:text/html,<p>hi",
+            "FILE:///etc/passwd",
+        ] {
+            assert!(refused_start(url).is_some(), "{url}");
+        }
+        assert!(refused_start("http://127.0.0.1:8080/").is_none());
+        assert!(refused_start("about:blank").is_none());
+    }
+
+    #[test]
+    fn without_values_guarded_and_manual_ask_and_auto_acts() {
+        let why = "world model unavailable";
+        let v = unvalued(&click(1), GateVerdict::Execute, why, &guarded());
+        assert_eq!(
+            v,
+            GateVerdict::Ask {
+                reasons: vec![why.into()]
+            }
+        );
+        let manual = GatePolicy {
+            autonomy: Autonomy::Manual,
+            ..guarded()
+        };
+        let asked = GateVerdict::Ask {
+            reasons: vec!["manual autonomy asks before every action".into()],
+        };
+        let GateVerdict::Ask { reasons } = unvalued(&click(1), asked, why, &manual) else {
+            panic!()
+        };
+        assert_eq!(reasons[0], why, "the reason comes first");
+        let auto = GatePolicy {
+            autonomy: Autonomy::Auto,
+            ..guarded()
+        };
+        assert_eq!(
+            unvalued(&click(1), GateVerdict::Execute, why, &auto),
+            GateVerdict::Execute
+        );
+        let refused = GateVerdict::Refuse { reason: "x".into() };
+        assert_eq!(
+            unvalued(&click(1), refused.clone(), why, &guarded()),
+            refused
         );
     }
 }

@@ -163,6 +163,10 @@ pub struct RunSummary {
     /// The same, per role (policy, refiner, world_model, reward).
     #[serde(default)]
     pub llm_by_role: std::collections::BTreeMap<String, LlmTotals>,
+    /// Steps executed on the prior alone, because the world model or the
+    /// reward model failed for every candidate (only `auto` does that).
+    #[serde(default)]
+    pub blind_steps: u32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
 }

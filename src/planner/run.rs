@@ -7,13 +7,13 @@ use std::time::Instant;
 
 use tokio::sync::mpsc::UnboundedSender;
 
-use super::decide::{Decider, Decision, DecisionPoint, GateDecider, HaltStatus, propose};
+use super::decide::{Decider, Decision, DecisionPoint, GateDecider, HaltStatus, propose, unvalued};
 use super::gate::{self, GatePolicy, GateVerdict};
 use super::roles::{CallRecord, Roles, StepContext};
 use super::step::{PlanEvent, Settings, plan_step};
 use crate::browser::{Browser, ObserveOptions};
 use crate::domain::diff::{diff, unsupported_claims};
-use crate::domain::{Action, Candidate, Observation};
+use crate::domain::{Action, ActionEffects, Candidate, DecidedBy, Observation};
 use crate::llm::Png;
 
 pub use super::report::{
@@ -62,6 +62,8 @@ impl Termination {
 struct Usage {
     totals: LlmTotals,
     by_role: BTreeMap<String, LlmTotals>,
+    /// Steps executed on the prior alone because no candidate had a value.
+    blind_steps: u32,
 }
 
 impl Usage {
@@ -144,6 +146,18 @@ async fn observe(
     Ok((obs, started.elapsed().as_millis() as u64))
 }
 
+/// What `action` can trigger on the live page; a browser that fails to say
+/// leaves a reason, which the gate counts against the action.
+async fn effects_of(browser: &dyn Browser, action: &Action) -> ActionEffects {
+    match browser.effects(action).await {
+        Ok(e) => e,
+        Err(e) => {
+            tracing::warn!("reading what `{action}` triggers: {e}");
+            ActionEffects::unreadable(e.to_string())
+        }
+    }
+}
+
 async fn episode(
     browser: &dyn Browser,
     roles: &Roles,
@@ -160,8 +174,13 @@ async fn episode(
         session: None,
         llm: usage.totals,
         llm_by_role: usage.by_role.clone(),
+        blind_steps: usage.blind_steps,
         error,
     };
+    // The start is held to the rules of `goto`: no local files, no browser pages.
+    if let Some(reason) = gate::refused_start(&config.start_url) {
+        return summary(RunStatus::Error, 0, None, Some(reason), &usage);
+    }
     if let Err(e) = browser.goto(&config.start_url).await {
         return summary(RunStatus::Error, 0, None, Some(e.to_string()), &usage);
     }
@@ -224,7 +243,24 @@ async fn episode(
             }
             continue;
         }
-        let proposed = propose(&plan.candidates, plan.chosen, &current, &config.gate);
+        // What each candidate's action can trigger, read before anyone decides.
+        let mut effects = Vec::with_capacity(plan.candidates.len());
+        for c in &plan.candidates {
+            effects.push(if c.refined_out {
+                ActionEffects::default()
+            } else {
+                effects_of(browser, &c.action).await
+            });
+        }
+        let why_unvalued = unvalued(&plan.candidates, &config.settings);
+        let proposed = propose(
+            &plan.candidates,
+            plan.chosen,
+            &current,
+            &effects,
+            why_unvalued,
+            &config.gate,
+        );
         report.gate = proposed.as_ref().map(|p| p.verdict.clone());
         let calls_before = plan.calls.len();
         let decision = decider
@@ -236,6 +272,7 @@ async fn episode(
                 roles,
                 settings: &config.settings,
                 policy: &config.gate,
+                effects: &effects,
             })
             .await;
         // Planning includes what the decider asked for (deeper simulation).
@@ -285,11 +322,24 @@ async fn episode(
                 return summary(status, step, None, error, &usage);
             }
         };
+        // Acting without any value is acting on the prior (unless a person chose).
+        let blind = decided_by != DecidedBy::Human
+            && unvalued(&plan.candidates, &config.settings).is_some();
+        let decided_by = if blind { DecidedBy::Prior } else { decided_by };
         report.chosen = Some(action.clone());
         report.decided_by = Some(decided_by);
-        // A person's pick passes the gate too: policy refusals hold for everyone.
+        // A person's pick passes the gate too, judged by what it triggers on
+        // the page as it is now: policy refusals hold for everyone.
         let index = plan.candidates.iter().position(|c| c.action == action);
-        let verdict = gate::assess(&action, &current, &plan.candidates, index, &config.gate);
+        let now = effects_of(browser, &action).await;
+        let verdict = gate::assess(
+            &action,
+            &current,
+            Some(&now),
+            &plan.candidates,
+            index,
+            &config.gate,
+        );
         if let GateVerdict::Refuse { reason } = &verdict {
             report.gate = Some(verdict.clone());
             report.error = Some(format!("refused: {reason}"));
@@ -316,6 +366,9 @@ async fn episode(
             Ok(_) => {
                 report.executed = true;
                 history.push(action.to_string());
+                if blind {
+                    usage.blind_steps += 1;
+                }
             }
             Err(e) => report.error = Some(e.to_string()),
         }

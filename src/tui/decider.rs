@@ -8,7 +8,7 @@ use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
 
 use crate::app::Msg;
 use crate::planner::PlanEvent;
-use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, propose};
+use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, propose, unvalued};
 use crate::planner::expand_depth;
 use crate::planner::resample::resimulate;
 
@@ -102,10 +102,13 @@ impl Decider for PersonDecider {
                 // An answer to an earlier question: the person moved on.
                 _ => continue,
             }
+            // Deeper work may have given the candidates values they lacked.
             let proposed = propose(
                 &point.plan.candidates,
                 point.plan.chosen,
                 &point.ctx.observation,
+                point.effects,
+                unvalued(&point.plan.candidates, point.settings),
                 point.policy,
             );
             if self.ui.send(Msg::WorkDone { step, proposed }).is_err() {
