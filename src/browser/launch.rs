@@ -142,10 +142,14 @@ mod tests {
 
     #[test]
     fn nothing_found_says_how_to_install() {
-        let err = find_chromium_with(None, |_| None).unwrap_err();
-        assert!(
-            err.to_string().contains("apt-get install -y chromium"),
-            "{err}"
-        );
+        let err = find_chromium_with(None, |_| None).unwrap_err().to_string();
+        for hint in [
+            "apt-get install -y chromium",
+            "sudo when not root",
+            "scripts/setup",
+            "CHROME=",
+        ] {
+            assert!(err.contains(hint), "{hint}: {err}");
+        }
     }
 }

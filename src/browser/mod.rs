@@ -72,7 +72,7 @@ pub struct Execution {
 #[derive(Debug, thiserror::Error)]
 pub enum BrowserError {
     #[error(
-        "no Chromium found (looked at $CHROME, then chromium, chromium-browser, google-chrome on PATH); install it with `apt-get install -y chromium`, or set CHROME=/path/to/chrome"
+        "no Chromium found (looked at $CHROME, then chromium, chromium-browser, google-chrome on PATH); install it with `apt-get install -y chromium` (through sudo when not root; in a dreamscope checkout `scripts/setup` does that), or set CHROME=/path/to/chrome"
     )]
     NotFound,
     #[error("could not start Chromium at {path}: {reason}")]
