@@ -181,7 +181,7 @@ async fn a_killed_run_resumes_without_duplicates() {
             .spawn()
             .unwrap();
         wait_for_lines(&out.join("transitions.jsonl"), at);
-        common::kill_9_with_its_browsers(&mut child);
+        common::kill_9_expecting_its_browsers_to_die(&mut child);
     }
     let before_resume = jsonl(&out.join("transitions.jsonl")).len();
     assert!(before_resume >= 8, "{before_resume}");

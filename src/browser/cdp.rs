@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use async_trait::async_trait;
 use base64::Engine as _;
-use chromiumoxide::browser::{Browser as Chromium, BrowserConfig};
+use chromiumoxide::browser::Browser as Chromium;
 use chromiumoxide::cdp::browser_protocol::input::{
     DispatchKeyEventParams, DispatchKeyEventType, DispatchMouseEventParams, DispatchMouseEventType,
     InsertTextParams, MouseButton,
@@ -27,6 +27,7 @@ use chromiumoxide::cdp::js_protocol::runtime::{
     CallArgument, CallFunctionOnParams, EvaluateParams, ExecutionContextId,
 };
 use chromiumoxide::error::CdpError;
+use chromiumoxide::handler::HandlerConfig;
 use chromiumoxide::handler::viewport::Viewport;
 use chromiumoxide::page::Page;
 use futures::StreamExt;
@@ -35,9 +36,11 @@ use tokio::sync::{mpsc, oneshot};
 
 use super::extract::{self, Outcome, RawObservation, Target};
 use super::keys::{KeyEventKind, key_events};
-use super::launch::{BrowserOptions, CHROMIUM_ARGS, LOCAL_ONLY_ARG, find_chromium};
+use super::launch::{BrowserOptions, chromium_args, find_chromium};
 use super::navigator::{Navigator, RawError};
 use super::network::{NetTracker, local_only_patterns, track_network};
+use super::process::{Launch, OwnedChromium};
+use super::profile::sweep_stale_profiles;
 use super::url::{explain_net_error, normalize_url};
 use super::{Browser, BrowserError, Execution, ObserveOptions, ObserveTiming, Settle};
 use crate::domain::effects::KeyCombo;
@@ -66,7 +69,7 @@ impl CdpBrowser {
     /// browser at `options.cdp_url`.
     pub async fn launch(options: &BrowserOptions) -> Result<CdpBrowser, BrowserError> {
         let alive = Arc::new(AtomicBool::new(true));
-        let (mut chromium, handler, profile, attached) = match &options.cdp_url {
+        let (chromium, handler, owned, attached) = match &options.cdp_url {
             Some(url) => {
                 // For an http:// address chromiumoxide asks /json/version with its own
                 // reqwest client, which panics unless a TLS provider is installed.
@@ -85,12 +88,12 @@ impl CdpBrowser {
                 (b, h, None, true)
             }
             None => {
-                let (b, h, profile) = start_chromium(options).await?;
-                (b, h, Some(profile), false)
+                let (b, h, owned) = start_chromium(options).await?;
+                (b, h, Some(owned), false)
             }
         };
         spawn_handler(handler, alive.clone());
-        let pid = chromium.get_mut_child().and_then(|c| c.inner.id());
+        let pid = owned.as_ref().map(OwnedChromium::pid);
 
         let version = within(&alive, "Browser.getVersion", options.call_timeout, async {
             chromium.version().await
@@ -108,7 +111,7 @@ impl CdpBrowser {
             attached,
             navigator: None,
             closed: Vec::new(),
-            _profile: profile,
+            owned,
         };
         actor.open_first_tab().await?;
         let (tx, rx) = mpsc::channel(8);
@@ -179,9 +182,11 @@ fn running_as_root() -> bool {
     }
 }
 
+/// Starts Chromium as a child that dies with us (see [`OwnedChromium`]) and
+/// connects to its DevTools address.
 async fn start_chromium(
     options: &BrowserOptions,
-) -> Result<(Chromium, chromiumoxide::Handler, tempfile::TempDir), BrowserError> {
+) -> Result<(Chromium, chromiumoxide::Handler, OwnedChromium), BrowserError> {
     let path = match &options.executable {
         Some(p) => p.clone(),
         None => find_chromium()?,
@@ -190,57 +195,53 @@ async fn start_chromium(
         path: path.display().to_string(),
         reason,
     };
-    let profile = tempfile::Builder::new()
-        .prefix("dreamscope-profile-")
-        .tempdir()
-        .map_err(|e| launch_error(format!("cannot create a temporary profile: {e}")))?;
+    let profiles_in = std::env::temp_dir();
+    // Profiles of runs that died without their reaper (a killed cgroup, a
+    // power cut), removed while Chromium starts; awaited so that the sweep
+    // is done when the launch is, whichever way it ends.
+    let sweep_in = profiles_in.clone();
+    let sweep = tokio::task::spawn_blocking(move || sweep_stale_profiles(&sweep_in));
+    let launch = Launch {
+        executable: path.clone(),
+        args: chromium_args(options, running_as_root()),
+        profiles_in,
+        timeout: options.call_timeout * 3,
+    };
+    let started = OwnedChromium::start(launch).await;
+    let _ = sweep.await;
+    let (owned, ws) = started.map_err(launch_error)?;
     let (w, h) = options.viewport;
-    let mut config = BrowserConfig::builder()
-        .chrome_executable(&path)
-        .user_data_dir(profile.path())
-        .window_size(w, h)
-        .viewport(Viewport {
+    let config = HandlerConfig {
+        viewport: Some(Viewport {
             width: w,
             height: h,
             device_scale_factor: Some(1.0),
             emulating_mobile: false,
             is_landscape: true,
             has_touch: false,
-        })
-        .launch_timeout(options.call_timeout * 3)
+        }),
         // Our own timeouts fire first; this only reclaims forgotten requests.
-        .request_timeout(options.call_timeout + Duration::from_secs(5))
-        .args(CHROMIUM_ARGS);
-    if options.local_only {
-        config = config.arg(LOCAL_ONLY_ARG);
-    }
-    config = if options.headed {
-        config.with_head()
-    } else {
-        config.new_headless_mode()
+        request_timeout: options.call_timeout + Duration::from_secs(5),
+        ..HandlerConfig::default()
     };
-    if running_as_root() {
-        // Chromium refuses to start its sandbox as root.
-        config = config.no_sandbox();
+    let connected = tokio::time::timeout(
+        options.call_timeout,
+        Chromium::connect_with_config(ws.clone(), config),
+    )
+    .await;
+    match connected {
+        Ok(Ok((chromium, handler))) => Ok((chromium, handler, owned)),
+        failed => {
+            owned.shut_down(Duration::ZERO).await;
+            let reason = match failed {
+                Ok(Err(e)) => e.to_string(),
+                _ => format!("no answer within {}s", options.call_timeout.as_secs_f64()),
+            };
+            Err(launch_error(format!(
+                "cannot connect to its DevTools address {ws}: {reason}"
+            )))
+        }
     }
-    let config = config.build().map_err(launch_error)?;
-    let (chromium, handler) = Chromium::launch(config).await.map_err(|e| {
-        let reason = match e {
-            CdpError::LaunchExit(status, stderr) => {
-                format!(
-                    "it exited ({status}): {}",
-                    tail(&String::from_utf8_lossy(stderr.as_slice()), 400)
-                )
-            }
-            CdpError::LaunchTimeout(stderr) => format!(
-                "it did not open its DevTools port in time: {}",
-                tail(&String::from_utf8_lossy(stderr.as_slice()), 400)
-            ),
-            other => other.to_string(),
-        };
-        launch_error(reason)
-    })?;
-    Ok((chromium, handler, profile))
 }
 
 /// The last `max` characters of `text`, on one line.
@@ -328,8 +329,9 @@ struct Actor {
     /// Tabs we closed: Chromium keeps listing a target for a moment after
     /// `Page.close` answers, and re-adopting it would hand us a dead page.
     closed: Vec<TargetId>,
-    /// Deleted when the actor ends, after Chromium is closed.
-    _profile: Option<tempfile::TempDir>,
+    /// The process and profile of a browser we launched; ended (and the
+    /// profile removed) when the actor closes or is dropped.
+    owned: Option<OwnedChromium>,
 }
 
 impl Actor {
@@ -480,9 +482,10 @@ impl Actor {
             )
             .await;
         }
-        let _ = tokio::time::timeout(self.options.call_timeout, self.chromium.wait()).await;
-        if let Some(Err(e)) = self.chromium.kill().await {
-            tracing::debug!("killing Chromium: {e}");
+        // Waits up to the call timeout for Chromium to exit by itself, then
+        // ends what is left of its process tree and removes the profile.
+        if let Some(owned) = self.owned.take() {
+            owned.shut_down(self.options.call_timeout).await;
         }
         Ok(())
     }

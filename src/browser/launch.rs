@@ -114,6 +114,61 @@ pub const CHROMIUM_ARGS: [&str; 10] = [
 pub const LOCAL_ONLY_ARG: &str =
     "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE localhost, EXCLUDE 127.0.0.1, EXCLUDE [::1]";
 
+/// The flags of an automated browser that [`CHROMIUM_ARGS`] does not already
+/// hold: no pop-up blocker or repost prompt to stop a run, no throttling of
+/// background tabs and timers (a tab the agent is not looking at still
+/// loads), no crash reporter, and the same colours and language on every
+/// machine, so screenshots and page text do not depend on where a run is.
+pub const AUTOMATION_ARGS: [&str; 18] = [
+    "--enable-features=NetworkService,NetworkServiceInProcess",
+    "--disable-background-timer-throttling",
+    "--disable-backgrounding-occluded-windows",
+    "--disable-breakpad",
+    "--disable-client-side-phishing-detection",
+    "--disable-component-extensions-with-background-pages",
+    "--disable-default-apps",
+    "--disable-features=TranslateUI",
+    "--disable-hang-monitor",
+    "--disable-ipc-flooding-protection",
+    "--disable-popup-blocking",
+    "--disable-prompt-on-repost",
+    "--disable-renderer-backgrounding",
+    "--force-color-profile=srgb",
+    "--metrics-recording-only",
+    "--enable-automation",
+    "--use-mock-keychain",
+    "--lang=en_US",
+];
+
+/// Every flag a Chromium we launch gets, but `--user-data-dir` (the fresh
+/// profile, added by the launcher). `as_root`: Chromium refuses to start its
+/// sandbox as root.
+pub fn chromium_args(options: &BrowserOptions, as_root: bool) -> Vec<String> {
+    let mut args: Vec<String> = AUTOMATION_ARGS
+        .iter()
+        .chain(CHROMIUM_ARGS.iter())
+        .map(|a| a.to_string())
+        .collect();
+    if options.local_only {
+        args.push(LOCAL_ONLY_ARG.into());
+    }
+    // Port 0: Chromium picks a free port and prints its address on stderr.
+    args.push("--remote-debugging-port=0".into());
+    args.push("--disable-extensions".into());
+    args.push("--enable-blink-features=IdleDetection".into());
+    let (w, h) = options.viewport;
+    args.push(format!("--window-size={w},{h}"));
+    if as_root {
+        args.push("--no-sandbox".into());
+        args.push("--disable-setuid-sandbox".into());
+    }
+    if !options.headed {
+        args.push("--headless=new".into());
+        args.push("--mute-audio".into());
+    }
+    args
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,6 +193,43 @@ mod tests {
                 .then(|| PathBuf::from(format!("/x/{name}")))
         });
         assert_eq!(found.unwrap(), PathBuf::from("/x/chromium-browser"));
+    }
+
+    #[test]
+    fn launch_flags_are_plain_switches_and_follow_the_options() {
+        let options = BrowserOptions {
+            local_only: true,
+            viewport: (800, 600),
+            ..BrowserOptions::default()
+        };
+        let args = chromium_args(&options, true);
+        assert!(
+            args.iter()
+                .all(|a| a.starts_with("--") && !a.starts_with("---"))
+        );
+        for flag in CHROMIUM_ARGS.iter().chain(AUTOMATION_ARGS.iter()) {
+            assert_eq!(args.iter().filter(|a| a == flag).count(), 1, "{flag}");
+        }
+        for flag in [
+            LOCAL_ONLY_ARG,
+            "--remote-debugging-port=0",
+            "--window-size=800,600",
+            "--headless=new",
+            "--no-sandbox",
+        ] {
+            assert!(args.iter().any(|a| a == flag), "{flag} in {args:?}");
+        }
+        let headed = BrowserOptions {
+            headed: true,
+            ..BrowserOptions::default()
+        };
+        let args = chromium_args(&headed, false);
+        assert!(!args.iter().any(|a| a.starts_with("--headless")));
+        assert!(
+            !args
+                .iter()
+                .any(|a| a == LOCAL_ONLY_ARG || a == "--no-sandbox")
+        );
     }
 
     #[test]

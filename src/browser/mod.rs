@@ -9,6 +9,8 @@ pub mod keys;
 pub mod launch;
 mod navigator;
 mod network;
+mod process;
+pub mod profile;
 pub mod url;
 
 use std::time::Duration;

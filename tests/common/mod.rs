@@ -208,39 +208,206 @@ pub fn scripted_roles(
     }
 }
 
-/// The processes whose parent is `pid` (Linux: /proc/*/stat, field 4).
-pub fn children_of(pid: u32) -> Vec<u32> {
+/// One process as /proc showed it: the start time tells it from a later
+/// process that was given the same pid.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Proc {
+    pub pid: u32,
+    pub ppid: u32,
+    pub group: u32,
+    pub start: u64,
+    pub zombie: bool,
+    pub cmdline: String,
+    /// The value of [`RUN_MARK`] in its environment, if any.
+    pub mark: Option<String>,
+}
+
+/// Set by [`dreamscope`] to a value unique to each command. Every process
+/// the run starts inherits it, also the ones that leave its process tree
+/// and group (Chromium's crash handler detaches into a session of its own),
+/// so it finds them all and nothing of another test.
+pub const RUN_MARK: &str = "DREAMSCOPE_TEST_RUN";
+
+fn mark_of(pid: u32) -> Option<String> {
+    let environ = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
+    let prefix = format!("{RUN_MARK}=");
+    environ
+        .split(|b| *b == 0)
+        .find_map(|v| v.strip_prefix(prefix.as_bytes()))
+        .map(|v| String::from_utf8_lossy(v).into_owned())
+}
+
+/// Every process in /proc right now.
+pub fn processes() -> Vec<Proc> {
     let Ok(dir) = std::fs::read_dir("/proc") else {
         return Vec::new();
     };
     dir.filter_map(|e| {
-        let child: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
-        let stat = std::fs::read_to_string(format!("/proc/{child}/stat")).ok()?;
+        let pid: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
         // The command name is in parentheses and may hold spaces.
-        let after = stat.rsplit_once(')')?.1;
-        let ppid: u32 = after.split_whitespace().nth(1)?.parse().ok()?;
-        (ppid == pid).then_some(child)
+        let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+        let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+        Some(Proc {
+            pid,
+            zombie: *fields.first()? == "Z",
+            ppid: fields.get(1)?.parse().ok()?,
+            group: fields.get(2)?.parse().ok()?,
+            start: fields.get(19)?.parse().ok()?,
+            cmdline: String::from_utf8_lossy(&cmdline).replace('\0', " "),
+            mark: mark_of(pid),
+        })
     })
     .collect()
 }
 
-/// `kill -9` of `child` and of the browsers it started: Chromium outlives
-/// a SIGKILL of its parent, and leaked browsers slow every later test.
-pub fn kill_9_with_its_browsers(child: &mut std::process::Child) {
-    let browsers = children_of(child.id());
+/// The browser processes and profile folders of one dreamscope process,
+/// recorded while it runs, to check after a `kill -9` that they went with it.
+#[derive(Debug)]
+pub struct RunProcesses {
+    pub owner: u32,
+    /// Its descendants, every process naming one of its profiles and every
+    /// process carrying its [`RUN_MARK`].
+    pub recorded: Vec<Proc>,
+    pub mark: Option<String>,
+    /// The process groups of its browsers (a Chromium leads its own).
+    pub groups: Vec<u32>,
+}
+
+impl RunProcesses {
+    /// The folder name prefix of `owner`'s profiles.
+    pub fn profile_marker(owner: u32) -> String {
+        format!("{}{owner}-", dreamscope::browser::profile::PROFILE_PREFIX)
+    }
+
+    pub fn record(owner: u32) -> RunProcesses {
+        let all = processes();
+        let marker = Self::profile_marker(owner);
+        let mut tree = vec![owner];
+        let mut i = 0;
+        while i < tree.len() {
+            let parent = tree[i];
+            tree.extend(all.iter().filter(|p| p.ppid == parent).map(|p| p.pid));
+            i += 1;
+        }
+        let mark = all
+            .iter()
+            .find(|p| p.pid == owner)
+            .and_then(|p| p.mark.clone());
+        let recorded: Vec<Proc> = all
+            .into_iter()
+            .filter(|p| {
+                p.pid != owner
+                    && (tree.contains(&p.pid)
+                        || p.cmdline.contains(&marker)
+                        || (mark.is_some() && p.mark == mark))
+            })
+            .collect();
+        let mut groups: Vec<u32> = recorded
+            .iter()
+            .filter(|p| p.cmdline.contains(&marker) && p.pid == p.group)
+            .map(|p| p.group)
+            .collect();
+        groups.dedup();
+        RunProcesses {
+            owner,
+            recorded,
+            mark,
+            groups,
+        }
+    }
+
+    /// Whether a browser of the run was up when recorded.
+    pub fn had_a_browser(&self) -> bool {
+        !self.groups.is_empty()
+    }
+
+    /// What still runs: a recorded process (same pid and start, not a
+    /// zombie), or any process that names the run's profile, belongs to one
+    /// of its browsers' groups or carries its mark (started after the
+    /// recording).
+    pub fn survivors(&self) -> Vec<Proc> {
+        let marker = Self::profile_marker(self.owner);
+        processes()
+            .into_iter()
+            .filter(|p| !p.zombie)
+            .filter(|p| {
+                self.recorded
+                    .iter()
+                    .any(|r| r.pid == p.pid && r.start == p.start)
+                    || p.cmdline.contains(&marker)
+                    || self.groups.contains(&p.group)
+                    || (self.mark.is_some() && p.mark == self.mark)
+            })
+            .collect()
+    }
+
+    /// The run's profile folders still on disk.
+    pub fn profiles(&self) -> Vec<PathBuf> {
+        let marker = Self::profile_marker(self.owner);
+        std::fs::read_dir(std::env::temp_dir())
+            .map(|entries| {
+                entries
+                    .filter_map(|e| e.ok())
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(&marker))
+                    .map(|e| e.path())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// Polls up to `within` for every browser process and profile of the
+    /// run to be gone; returns what is left.
+    pub fn wait_until_gone(&self, within: Duration) -> (Vec<Proc>, Vec<PathBuf>) {
+        let deadline = std::time::Instant::now() + within;
+        loop {
+            let left = (self.survivors(), self.profiles());
+            if (left.0.is_empty() && left.1.is_empty()) || std::time::Instant::now() >= deadline {
+                return left;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// Ends what survived (these processes only, never another test's
+    /// browser) and removes the run's profiles, so a failing check leaks
+    /// nothing into later tests.
+    pub fn clean_up(&self, survivors: &[Proc]) {
+        for p in survivors {
+            let _ = std::process::Command::new("kill")
+                .args(["-9", &p.pid.to_string()])
+                .status();
+        }
+        for dir in self.profiles() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+/// `kill -9` of `child` alone; its browsers must then die by themselves:
+/// within 2 s no process of its browsers runs and its profile folders are
+/// gone. Panics otherwise (after ending what was left).
+pub fn kill_9_expecting_its_browsers_to_die(child: &mut std::process::Child) {
+    let run = RunProcesses::record(child.id());
     let _ = child.kill(); // SIGKILL on Unix
     let _ = child.wait();
-    for pid in browsers {
-        let _ = std::process::Command::new("kill")
-            .args(["-9", &pid.to_string()])
-            .status();
+    let (survivors, profiles) = run.wait_until_gone(Duration::from_secs(2));
+    if !survivors.is_empty() || !profiles.is_empty() {
+        run.clean_up(&survivors);
+        panic!(
+            "2 s after kill -9 of {}: still running {survivors:#?}, profiles left {profiles:?}",
+            run.owner
+        );
     }
 }
 
 /// The real binary, its log and the sessions its runs record kept out of
 /// the user's state folder and the checkout.
 pub fn dreamscope() -> std::process::Command {
+    static RUNS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_dreamscope"));
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    cmd.env(RUN_MARK, format!("{}-{n}", std::process::id()));
     cmd.env(
         "XDG_STATE_HOME",
         std::env::temp_dir().join("dreamscope-test-state"),
