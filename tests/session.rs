@@ -312,7 +312,7 @@ fn kill_9_mid_run_leaves_a_readable_session() {
         let first = lines.next().unwrap().unwrap();
         assert!(first.contains("\"step\":1"), "{first}");
         std::thread::sleep(Duration::from_millis(delay_ms));
-        common::kill_9_with_its_browsers(&mut child);
+        common::kill_9_expecting_its_browsers_to_die(&mut child);
         let session_dir = std::fs::read_dir(&dir)
             .unwrap()
             .next()
