@@ -110,6 +110,60 @@ fn an_unreachable_host_exits_2_and_says_why() {
 }
 
 #[test]
+fn observe_of_a_404_says_its_status_in_text_and_json() {
+    let out = run(dreamscope().args(["observe", "--site", "shop", "/no-such-page"]));
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].ends_with("/no-such-page"), "{text}");
+    assert_eq!(lines[2], "Status: 404", "{text}");
+
+    let out = run(dreamscope().args(["observe", "--site", "shop", "/no-such-page", "--json"]));
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["status"], 404, "{json}");
+
+    // A page that is there: its status in JSON, no status line in the text.
+    let out = run(dreamscope().args(["observe", "--site", "shop", "--json"]));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["status"], 200, "{json}");
+    let out = run(dreamscope().args(["observe", "--site", "shop"]));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(!text.contains("Status:"), "{text}");
+}
+
+#[test]
+fn observe_of_a_missing_file_exits_2_and_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.html");
+    let out = run(dreamscope().arg("observe").arg(&missing));
+    assert_clean_failure(&out, &format!("no such file: {}", missing.display()));
+    // Read as a path, never as a host to look up.
+    assert!(!stderr(&out).contains("ERR_NAME"), "{}", stderr(&out));
+
+    // A file that exists, named relative to the working folder, still opens.
+    std::fs::write(
+        dir.path().join("here.html"),
+        "<title>Here</title><button>Go</button>",
+    )
+    .unwrap();
+    let out = run(dreamscope()
+        .args(["observe", "here.html"])
+        .current_dir(dir.path()));
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.starts_with("URL: file:///"), "{text}");
+    assert!(
+        text.contains("Title: Here") && text.contains("[button] [Go]"),
+        "{text}"
+    );
+    let out = run(dreamscope()
+        .args(["observe", "missing.html"])
+        .current_dir(dir.path()));
+    assert_clean_failure(&out, "no such file: missing.html");
+}
+
+#[test]
 fn missing_chromium_exits_2_and_says_how_to_install_it() {
     let empty = tempfile::tempdir().unwrap();
     let out = run(dreamscope()

@@ -30,6 +30,9 @@ pub const SOM: &str = include_str!("js/som.js");
 pub struct RawObservation {
     pub url: String,
     pub title: String,
+    /// The main document's HTTP status, when the page knows it.
+    #[serde(default)]
+    pub status: Option<u16>,
     pub scroll: Scroll,
     /// An interactive element's `id` is its index in the page's node table.
     pub elements: Vec<Element>,
@@ -45,6 +48,7 @@ impl RawObservation {
         Observation {
             url: self.url,
             title: self.title,
+            status: self.status,
             tabs: Vec::new(),
             scroll: self.scroll,
             elements: self.elements,

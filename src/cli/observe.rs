@@ -61,10 +61,22 @@ struct ObserveJson<'a> {
     screenshot: Option<&'a Path>,
 }
 
-/// A local file is easier to name by its path than by a file:// URL.
+/// A local file is easier to name by its path than by a file:// URL. What
+/// reads as a path must name something that exists: `/tmp/missing.html`
+/// read as a URL would become host "tmp", looked up in DNS, and fail with a
+/// message about the network instead of the typo.
 fn to_url(arg: &str) -> anyhow::Result<String> {
+    if let Ok(url) = url::Url::parse(arg)
+        && url.scheme() == "file"
+    {
+        if let Ok(path) = url.to_file_path() {
+            anyhow::ensure!(path.exists(), "no such file: {}", path.display());
+        }
+        return Ok(arg.to_string());
+    }
     let path = Path::new(arg);
-    if !arg.contains("://") && path.is_file() {
+    if !arg.contains("://") && (path.exists() || looks_like_path(arg)) {
+        anyhow::ensure!(path.exists(), "no such file: {arg}");
         let abs = path
             .canonicalize()
             .with_context(|| format!("cannot resolve {arg}"))?;
@@ -73,6 +85,24 @@ fn to_url(arg: &str) -> anyhow::Result<String> {
             .map_err(|()| anyhow::anyhow!("cannot turn {} into a file:// URL", abs.display()));
     }
     Ok(arg.to_string())
+}
+
+/// Whether `arg` can only be meant as a file: an absolute or explicitly
+/// relative path, or a first part that no host name has (`page.html`,
+/// `saved/page.htm`: no top-level domain is called html).
+fn looks_like_path(arg: &str) -> bool {
+    if arg.starts_with('/') || arg.starts_with("./") || arg.starts_with("../") {
+        return true;
+    }
+    let first = arg.split('/').next().unwrap_or(arg);
+    let last = arg.rsplit('/').next().unwrap_or(arg);
+    let is_page = |part: &str| {
+        let lower = part.to_ascii_lowercase();
+        lower.ends_with(".html") || lower.ends_with(".htm") || lower.ends_with(".xhtml")
+    };
+    // `example.com/page.html` is a URL; `saved/page.html` a path.
+    let host_like = first.contains('.') || first.contains(':') || first == "localhost";
+    is_page(first) || (is_page(last) && !host_like)
 }
 
 pub async fn run(args: ObserveArgs) -> anyhow::Result<ExitCode> {
@@ -154,4 +184,52 @@ fn check_writable(path: &Path) -> anyhow::Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_that_exist_become_file_urls() {
+        let tmp = tempfile::tempdir().unwrap();
+        let page = tmp.path().join("page.html");
+        std::fs::write(&page, "<p>hi</p>").unwrap();
+        let url = to_url(page.to_str().unwrap()).unwrap();
+        assert!(
+            url.starts_with("file:///") && url.ends_with("/page.html"),
+            "{url}"
+        );
+        let as_url = url::Url::from_file_path(&page).unwrap().to_string();
+        assert_eq!(to_url(&as_url).unwrap(), as_url);
+    }
+
+    #[test]
+    fn a_missing_path_is_no_such_file_not_a_host() {
+        for missing in [
+            "/tmp/dreamscope-missing-page.html",
+            "./missing-page.html",
+            "missing-page.html",
+            "saved/missing-page.htm",
+            "file:///tmp/dreamscope-missing-page.html",
+        ] {
+            let err = to_url(missing).unwrap_err().to_string();
+            assert!(err.starts_with("no such file: "), "{missing}: {err}");
+            assert!(err.contains("missing-page"), "{err}");
+        }
+    }
+
+    #[test]
+    fn urls_and_host_names_are_left_to_the_browser() {
+        for url in [
+            "example.com",
+            "example.com/page.html",
+            "localhost:8080/a.html",
+            "localhost/a.html",
+            "http://127.0.0.1:1/x.html",
+            "about:blank",
+        ] {
+            assert_eq!(to_url(url).unwrap(), url);
+        }
+    }
 }

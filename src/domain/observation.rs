@@ -177,6 +177,12 @@ impl fmt::Debug for Screenshot {
 pub struct Observation {
     pub url: String,
     pub title: String,
+    /// The HTTP status of the main document's response, when known (not
+    /// for files or about:blank). A 404 or 500 page can look like any
+    /// other; this says it is an error. Absent in sessions recorded before
+    /// it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub status: Option<u16>,
     pub tabs: Vec<Tab>,
     pub scroll: Scroll,
     pub elements: Vec<Element>,
@@ -198,12 +204,18 @@ impl Observation {
         self.elements.iter().filter_map(|e| e.id)
     }
 
-    /// The header lines of the text form: url, title, tabs, scroll position.
+    /// The header lines of the text form: url, title, the status when it is
+    /// not a success, tabs, scroll position.
     pub fn header(&self) -> String {
         let mut out = String::new();
         // Writing to a String cannot fail.
         let _ = writeln!(out, "URL: {}", self.url);
         let _ = writeln!(out, "Title: {}", one_line(&self.title));
+        // Only an unusual status is worth a line: every page the agent sees
+        // would otherwise carry "Status: 200", in every prompt.
+        if let Some(status) = self.status.filter(|s| !(200..300).contains(s)) {
+            let _ = writeln!(out, "Status: {status}");
+        }
         out.push_str("Tabs:");
         for tab in &self.tabs {
             let _ = write!(
@@ -356,5 +368,44 @@ mod tests {
         );
         assert!(obs.element(ElementId(9)).is_none());
         assert_eq!(obs.ids().count(), 2);
+    }
+
+    #[test]
+    fn an_error_status_gets_a_header_line_and_a_success_none() {
+        let page = |status| Observation {
+            url: "http://127.0.0.1:1/nowhere".into(),
+            title: "Page not found".into(),
+            status,
+            ..Observation::default()
+        };
+        let lines = |obs: &Observation| -> Vec<String> {
+            obs.header().lines().map(str::to_string).collect()
+        };
+        assert_eq!(lines(&page(Some(404)))[2], "Status: 404");
+        assert_eq!(lines(&page(Some(503)))[2], "Status: 503");
+        for quiet in [Some(200), Some(204), None] {
+            assert!(
+                !page(quiet).header().contains("Status:"),
+                "{quiet:?}: {}",
+                page(quiet).header()
+            );
+        }
+    }
+
+    #[test]
+    fn the_status_is_in_json_when_known_and_old_observations_still_read() {
+        let json = serde_json::to_value(Observation {
+            status: Some(200),
+            ..Observation::default()
+        })
+        .unwrap();
+        assert_eq!(json["status"], 200);
+        let unknown = serde_json::to_value(Observation::default()).unwrap();
+        assert!(unknown.get("status").is_none());
+        // As journaled before the field existed.
+        let old = r#"{"url":"http://a/","title":"A","tabs":[],"scroll":{"x":0,"y":0,"viewport_width":1,"viewport_height":1,"page_width":1,"page_height":1},"elements":[]}"#;
+        let read: Observation = serde_json::from_str(old).unwrap();
+        assert_eq!(read.status, None);
+        assert_eq!(read.url, "http://a/");
     }
 }

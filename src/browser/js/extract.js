@@ -264,9 +264,19 @@
   else if (document.documentElement) walk(document.documentElement, 0, 0);
   globalThis.__dreamscope = { nodes, frameOffset };
   const se = document.scrollingElement || document.documentElement;
+  // The HTTP status of this document's response, from its own navigation
+  // entry: it stays right after a back/forward from the cache and in a tab
+  // the page opened before we listened to it. 0 (a file, about:blank, an
+  // engine without the field) means unknown.
+  let status = null;
+  try {
+    const nav = performance.getEntriesByType('navigation')[0];
+    if (nav && nav.responseStatus > 0) status = nav.responseStatus;
+  } catch (e) { /* no performance API: unknown */ }
   return JSON.stringify({
     url: location.href,
     title: document.title || '',
+    status,
     scroll: {
       x: window.scrollX, y: window.scrollY, viewport_width: VW, viewport_height: VH,
       page_width: se ? se.scrollWidth : VW, page_height: se ? se.scrollHeight : VH,
