@@ -156,6 +156,7 @@ fn craft_session(parent: &Path, task: &str, decided_by: DecidedBy) -> PathBuf {
         },
         comparison: Some(comparison.clone()),
         llm: LlmTotals::default(),
+        llm_by_role: Default::default(),
     };
     let events = vec![
         PlanEvent::Observed {

@@ -1,6 +1,8 @@
 //! What a run reports: one record per step and a summary, as `run --no-tui`
 //! prints them and the session journal stores them (DESIGN §5, §7).
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 use super::gate::GateVerdict;
@@ -114,6 +116,23 @@ pub struct StepReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub comparison: Option<Comparison>,
     pub llm: LlmTotals,
+    /// The same, per role: how many requests each role needed this step (a
+    /// server that ignores `n` needs one per sample).
+    #[serde(default)]
+    pub llm_by_role: BTreeMap<String, LlmTotals>,
+}
+
+impl StepReport {
+    /// Counts a step's model calls, in all and per role.
+    pub fn add_calls(&mut self, calls: &[CallRecord]) {
+        self.llm.add_calls(calls);
+        for call in calls {
+            self.llm_by_role
+                .entry(call.role.clone())
+                .or_default()
+                .add_calls(std::slice::from_ref(call));
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]

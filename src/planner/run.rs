@@ -128,12 +128,18 @@ pub async fn run_with(
 
 async fn observe(
     browser: &dyn Browser,
+    roles: &Roles,
     step: u32,
     events: &Option<UnboundedSender<PlanEvent>>,
 ) -> Result<(Observation, u64), String> {
     let started = Instant::now();
+    // The marked screenshot costs a second capture: only when a role reads it.
+    let options = ObserveOptions {
+        screenshot: true,
+        som: roles.som,
+    };
     let (obs, _) = browser
-        .observe(ObserveOptions::with_screenshot())
+        .observe(options)
         .await
         .map_err(|e| e.to_string())?;
     send(
@@ -187,7 +193,7 @@ async fn episode(
     let mut task = config.task.clone();
     let mut termination = Termination::default();
     let mut history: Vec<String> = Vec::new();
-    let (mut current, mut observe_ms) = match observe(browser, 1, events).await {
+    let (mut current, mut observe_ms) = match observe(browser, roles, 1, events).await {
         Ok(o) => o,
         Err(e) => return summary(RunStatus::Error, 0, None, Some(e), &usage),
     };
@@ -221,6 +227,7 @@ async fn episode(
             },
             comparison: None,
             llm: LlmTotals::default(),
+            llm_by_role: BTreeMap::new(),
         };
         let mut plan = match planned {
             Ok(p) => p,
@@ -231,7 +238,7 @@ async fn episode(
             }
         };
         if plan.unparseable() {
-            report.llm.add_calls(&plan.calls);
+            report.add_calls(&plan.calls);
             usage.add(&plan.calls);
             report.error = Some(format!(
                 "none of the {} proposals could be read",
@@ -278,7 +285,7 @@ async fn episode(
         // Planning includes what the decider asked for (deeper simulation).
         report.timing_ms.plan = plan_started.elapsed().as_millis() as u64;
         debug_assert!(plan.calls.len() >= calls_before);
-        report.llm.add_calls(&plan.calls);
+        report.add_calls(&plan.calls);
         usage.add(&plan.calls);
         report.candidates = plan.candidates.iter().map(CandidateReport::from).collect();
         send(
@@ -301,7 +308,7 @@ async fn episode(
                     task = t;
                 }
                 on_step(&report);
-                match observe(browser, step + 1, events).await {
+                match observe(browser, roles, step + 1, events).await {
                     Ok((obs, ms)) => (current, observe_ms) = (obs, ms),
                     Err(e) => return summary(RunStatus::Error, step, None, Some(e), &usage),
                 }
@@ -373,7 +380,7 @@ async fn episode(
             Err(e) => report.error = Some(e.to_string()),
         }
 
-        let next = match observe(browser, step + 1, events).await {
+        let next = match observe(browser, roles, step + 1, events).await {
             Ok((obs, ms)) => {
                 observe_ms = ms;
                 obs

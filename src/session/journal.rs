@@ -28,6 +28,10 @@ pub(crate) struct Line<E> {
     /// `shots/<n>.png`, for an `observed` event with a screenshot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shot: Option<String>,
+    /// `shots/<n>.som.png`: the same page with Set-of-Mark boxes and ids, when
+    /// a role planned on that.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub som_shot: Option<String>,
     pub event: E,
 }
 
@@ -170,6 +174,7 @@ impl Recorder {
         let n = self.n + 1;
         let mut value = serde_json::to_value(event)?;
         let mut shot = None;
+        let mut som_shot = None;
         if let PlanEvent::Observed { observation, .. } = event {
             if let Some(obs) = value.get_mut("observation") {
                 self.masker.observe(obs);
@@ -185,12 +190,23 @@ impl Recorder {
                 std::fs::write(&path, &png.png).map_err(SessionError::io("write", &path))?;
                 shot = Some(rel);
             }
+            if let Some(png) = observation
+                .som_screenshot
+                .as_ref()
+                .filter(|s| !s.png.is_empty())
+            {
+                let rel = format!("{SHOTS_DIR}/{n}.som.png");
+                let path = self.dir.join(&rel);
+                std::fs::write(&path, &png.png).map_err(SessionError::io("write", &path))?;
+                som_shot = Some(rel);
+            }
         }
         self.masker.scrub_value(&mut value);
         let line = Line {
             n,
             t_ms: self.started.elapsed().as_millis() as u64,
             shot,
+            som_shot,
             event: value,
         };
         let mut text = serde_json::to_string(&line)?;

@@ -18,6 +18,8 @@ pub struct Entry {
     pub t_ms: u64,
     /// The screenshot file, for an `observed` event that has one.
     pub shot: Option<PathBuf>,
+    /// The Set-of-Mark screenshot file, when the run planned on one.
+    pub som_shot: Option<PathBuf>,
     pub event: PlanEvent,
 }
 
@@ -81,6 +83,13 @@ impl<'a> StepView<'a> {
         self.index
             .observation
             .and_then(|i| self.session.entries[i].shot.as_deref())
+    }
+
+    /// Its Set-of-Mark screenshot file (boxes and ids drawn), if it has one.
+    pub fn som_shot(&self) -> Option<&'a Path> {
+        self.index
+            .observation
+            .and_then(|i| self.session.entries[i].som_shot.as_deref())
     }
 
     /// The page observed after the step's action, and its screenshot file.
@@ -227,6 +236,7 @@ fn read_meta(path: &Path) -> Result<SessionMeta, SessionError> {
 fn shot_path(dir: &Path, rel: &str) -> Option<PathBuf> {
     let name = rel.strip_prefix(SHOTS_DIR)?.strip_prefix('/')?;
     let stem = name.strip_suffix(".png")?;
+    let stem = stem.strip_suffix(".som").unwrap_or(stem);
     (!stem.is_empty() && stem.bytes().all(|b| b.is_ascii_digit())).then(|| dir.join(rel))
 }
 
@@ -300,10 +310,24 @@ fn parse_events(
                         }
                         None => None,
                     };
+                    let som_shot = match l.som_shot {
+                        Some(rel) => Some(
+                            shot_path(dir, &rel)
+                                .filter(|_| rel.ends_with(".som.png"))
+                                .ok_or_else(|| SessionError::Corrupt {
+                                    path: path.into(),
+                                    reason: format!(
+                                        "line {no}: the Set-of-Mark screenshot path {rel:?} is not shots/<n>.som.png"
+                                    ),
+                                })?,
+                        ),
+                        None => None,
+                    };
                     entries.push(Entry {
                         n: l.n,
                         t_ms: l.t_ms,
                         shot,
+                        som_shot,
                         event: l.event,
                     });
                 }
