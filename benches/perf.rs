@@ -895,6 +895,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
     }
     rec.record(&PlanEvent::RunEnded {
         summary: RunSummary {
+            blind_steps: 0,
             status: RunStatus::MaxSteps,
             steps: 1000,
             answer: None,

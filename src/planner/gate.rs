@@ -338,8 +338,13 @@ pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolic
     {
         let post = effects.form.as_ref().is_some_and(FormEffects::is_post);
         if let Some(word) = risky_word(&focus.name, post) {
+            let effect = if PUBLISHING.contains(&word) {
+                format!("may publish a {word}")
+            } else {
+                format!("may {word} something that cannot be undone")
+            };
             out.push(format!(
-                "{key} activates the focused \"{}\", which may {word} something that cannot be undone",
+                "{key} activates the focused \"{}\", which {effect}",
                 focus.name
             ));
         }
