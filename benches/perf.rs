@@ -775,6 +775,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
                     images: 1,
                     prompt_chars: 2000,
                     latency_ms: 800,
+                    error: None,
                 },
             })?;
         }

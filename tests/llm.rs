@@ -196,19 +196,120 @@ async fn n_supported_no_never_asks_for_more_than_one_choice() {
 }
 
 #[tokio::test]
-async fn n_supported_yes_fills_short_answers_but_keeps_asking_with_n() {
+async fn n_supported_yes_takes_a_short_answer_as_a_failed_call_and_keeps_asking_with_n() {
     let server =
         serve(Script::new().rule(Rule::any().reply_with(|r| vec![format!("of {}", r.n)]))).await;
     let mut config = openai_config(&server, "gpt-4o");
     config.n_supported = NSupport::Yes;
+    config.max_retries = 2;
     let model = openai(config);
     let mut req = text_request("policy", "propose");
     req.n = 3;
-    let answer = model.complete(&req).await.expect("answer");
-    assert_eq!(answer.choices, ["of 3", "of 1", "of 1"]);
+    let (answer, sent) = model.complete_counted(&req).await;
+    match answer {
+        Err(LlmError::FewerChoices {
+            asked: 3, got: 1, ..
+        }) => {}
+        other => panic!("expected FewerChoices, got {other:?}"),
+    }
+    assert_eq!(sent, 3, "the first attempt and two retries");
     assert!(!model.splits_n());
-    model.complete(&req).await.expect("answer");
-    assert_eq!(server.requests()[3].n, 3, "still asks with n");
+    assert!(
+        server.requests().iter().all(|r| r.n == 3),
+        "retries ask with n again, never split"
+    );
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn empty_choices_are_a_failed_attempt_retried_like_a_5xx_not_a_fan_out() {
+    let server = serve(
+        Script::new()
+            .rule(Rule::any().reply_with(|_| Vec::new()).times(2))
+            .rule(Rule::any().reply(["a", "b", "c"])),
+    )
+    .await;
+    let mut config = openai_config(&server, "gpt-4o");
+    config.max_retries = 3;
+    let model = openai(config);
+    let mut req = text_request("policy", "propose");
+    req.n = 20;
+    let answer = model
+        .complete(&req)
+        .await
+        .expect("the third attempt answers");
+    assert_eq!(answer.choices.len(), 20);
+    assert_eq!(answer.requests, 3, "two empty answers, then a full one");
+    let ns: Vec<u32> = server.requests().iter().map(|r| r.n).collect();
+    assert_eq!(ns, [20, 20, 20], "no single-sample fan out");
+    assert!(!model.splits_n(), "an empty answer says nothing about n");
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn empty_choices_to_the_end_fail_after_max_retries_with_every_request_counted() {
+    let server = serve(Script::new().rule(Rule::any().reply_with(|_| Vec::new()))).await;
+    let mut config = openai_config(&server, "gpt-4o");
+    config.max_retries = 2;
+    let model = openai(config);
+    let mut req = text_request("world_model", "predict");
+    req.n = 20;
+    let (answer, sent) = model.complete_counted(&req).await;
+    let err = answer.expect_err("never a choice");
+    assert!(
+        matches!(err, LlmError::FewerChoices { got: 0, .. }),
+        "{err:?}"
+    );
+    assert!(err.to_string().starts_with("world_model: "), "{err}");
+    assert_eq!(sent, 3);
+    assert_eq!(server.requests().len(), 3, "not 21");
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn fewer_choices_from_a_server_that_honoured_n_are_retried_not_split() {
+    let calls = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let seen = Arc::clone(&calls);
+    let server = serve(Script::new().rule(Rule::any().reply_with(move |r| {
+        // The second request is short; every other one has all n.
+        let k = seen.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let n = if k == 1 { 1 } else { r.n as usize };
+        vec!["x".to_string(); n]
+    })))
+    .await;
+    let model = openai(openai_config(&server, "gpt-4o"));
+    let mut req = text_request("reward", "judge");
+    req.n = 4;
+    model.complete(&req).await.expect("all four at once");
+    let answer = model.complete(&req).await.expect("the retry has all four");
+    assert_eq!(answer.choices.len(), 4);
+    assert_eq!(answer.requests, 2, "the short answer and its retry");
+    let ns: Vec<u32> = server.requests().iter().map(|r| r.n).collect();
+    assert_eq!(ns, [4, 4, 4]);
+    assert!(!model.splits_n());
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_failed_call_still_counts_the_requests_it_sent() {
+    let server = serve(Script::new().rule(Rule::any().status(503, "overloaded"))).await;
+    let mut config = openai_config(&server, "gpt-4o");
+    config.max_retries = 2;
+    let (answer, sent) = openai(config)
+        .complete_counted(&text_request("reward", "hi"))
+        .await;
+    assert!(matches!(answer, Err(LlmError::Status { status: 503, .. })));
+    assert_eq!(sent, 3);
+    let mut config = anthropic_config(&server, "claude-sonnet-4-5");
+    config.max_retries = 1;
+    let mut req = text_request("reward", "hi");
+    req.n = 2;
+    let (answer, sent) = Anthropic::new(config)
+        .expect("valid config")
+        .complete_counted(&req)
+        .await;
+    assert!(answer.is_err());
+    assert_eq!(sent, 4, "two samples, each tried twice");
     server.shutdown().await;
 }
 

@@ -129,6 +129,23 @@ impl ChatModel for Anthropic {
     }
 
     async fn complete(&self, req: &ChatRequest) -> Result<ChatResponse, LlmError> {
+        self.complete_counted(req).await.0
+    }
+
+    async fn complete_counted(&self, req: &ChatRequest) -> (Result<ChatResponse, LlmError>, u32) {
+        let mut requests = 0;
+        let result = self.gather(req, &mut requests).await;
+        (result, requests)
+    }
+}
+
+impl Anthropic {
+    /// One call's samples; `requests` counts what was sent, also when it fails.
+    async fn gather(
+        &self,
+        req: &ChatRequest,
+        requests: &mut u32,
+    ) -> Result<ChatResponse, LlmError> {
         if req.n == 0 {
             return Err(LlmError::Config(format!(
                 "{}: asked for 0 samples; n must be at least 1",
@@ -148,10 +165,9 @@ impl ChatModel for Anthropic {
         let mut choices = Vec::with_capacity(req.n as usize);
         let mut usage = Usage::default();
         let mut model = None;
-        let mut requests = 0;
         let mut first_error = None;
         for (answer, sent) in answers {
-            requests += sent;
+            *requests += sent;
             match answer {
                 Ok(p) => {
                     choices.push(p.text);
@@ -178,7 +194,7 @@ impl ChatModel for Anthropic {
             choices,
             usage,
             model,
-            requests,
+            requests: *requests,
             latency: started.elapsed(),
         })
     }

@@ -201,6 +201,15 @@ pub enum LlmError {
         status: u16,
         body: String,
     },
+    /// A well-formed answer with fewer choices than the request needed
+    /// (none, or fewer than an `n` the server honours).
+    #[error("{role}: {endpoint} answered {got} choices where {asked} were asked for")]
+    FewerChoices {
+        role: String,
+        endpoint: String,
+        asked: usize,
+        got: usize,
+    },
     #[error("{role}: the answer from {endpoint} is not a chat completion: {reason}")]
     Malformed {
         role: String,
@@ -227,6 +236,22 @@ pub trait ChatModel: Send + Sync {
     fn id(&self) -> String;
 
     async fn complete(&self, request: &ChatRequest) -> Result<ChatResponse, LlmError>;
+
+    /// [`ChatModel::complete`] with the number of HTTP requests it sent, which
+    /// a failed call has too (every attempt counts in the run's usage). The
+    /// default suits models that send nothing, or say it in their answer.
+    async fn complete_counted(
+        &self,
+        request: &ChatRequest,
+    ) -> (Result<ChatResponse, LlmError>, u32) {
+        match self.complete(request).await {
+            Ok(response) => {
+                let sent = response.requests;
+                (Ok(response), sent)
+            }
+            Err(e) => (Err(e), 0),
+        }
+    }
 }
 
 #[cfg(test)]

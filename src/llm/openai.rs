@@ -30,10 +30,12 @@ use super::{
 /// Whether the endpoint returns `n` choices for one request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum NSupport {
-    /// Ask with `n`; if fewer choices come back, fill the rest and split from then on.
+    /// Ask with `n`; if fewer choices come back before the endpoint ever gave all
+    /// `n`, fill the rest and split from then on. No choice at all, or fewer once
+    /// the endpoint gave all `n`, is a failed attempt (retried).
     #[default]
     Auto,
-    /// Always ask with `n` (still filling in if fewer come back).
+    /// Always ask with `n`; fewer choices are a failed attempt (retried).
     Yes,
     /// Never ask for more than one choice per request.
     No,
@@ -92,6 +94,8 @@ pub struct OpenAiCompatible {
     post: JsonPost,
     /// Learned in `NSupport::Auto`: this endpoint gave fewer choices than asked.
     ignores_n: AtomicBool,
+    /// Learned in `NSupport::Auto`: this endpoint gave all `n` choices of a request.
+    honours_n: AtomicBool,
 }
 
 impl OpenAiCompatible {
@@ -111,6 +115,7 @@ impl OpenAiCompatible {
             config,
             post,
             ignores_n: AtomicBool::new(false),
+            honours_n: AtomicBool::new(false),
         })
     }
 
@@ -152,26 +157,74 @@ impl OpenAiCompatible {
         }
     }
 
-    /// One request (with retries) for `n` choices.
+    /// One request (with retries) that must bring at least `at_least` choices.
+    /// An answer with fewer (`choices: []`, or short of an `n` the server is
+    /// known to honour) is a failed attempt, retried like a 5xx within
+    /// `max_retries`: the server had a problem, and reading it as "ignores n"
+    /// would fan one call out into a request per sample.
     async fn request(
         &self,
         req: &ChatRequest,
         headers: &HeaderMap,
         body: Bytes,
+        at_least: usize,
     ) -> (Result<Parsed, LlmError>, u32) {
-        let (answer, sent) = if req.image_count() > 0 {
-            self.post.send_with_images(&req.role, headers, body).await
-        } else {
-            self.post.send(&req.role, headers, body).await
-        };
-        let parsed = answer.and_then(|bytes| {
-            parse_response(&bytes).map_err(|reason| LlmError::Malformed {
-                role: req.role.clone(),
-                endpoint: self.post.endpoint().to_string(),
-                reason,
-            })
-        });
-        (parsed, sent)
+        let mut sent_in_all = 0u32;
+        loop {
+            let (answer, sent) = if req.image_count() > 0 {
+                self.post
+                    .send_with_images(&req.role, headers, body.clone())
+                    .await
+            } else {
+                self.post.send(&req.role, headers, body.clone()).await
+            };
+            sent_in_all += sent;
+            let parsed = answer
+                .and_then(|bytes| {
+                    parse_response(&bytes).map_err(|reason| LlmError::Malformed {
+                        role: req.role.clone(),
+                        endpoint: self.post.endpoint().to_string(),
+                        reason,
+                    })
+                })
+                .and_then(|parsed| {
+                    if parsed.choices.len() >= at_least {
+                        Ok(parsed)
+                    } else {
+                        Err(LlmError::FewerChoices {
+                            role: req.role.clone(),
+                            endpoint: self.post.endpoint().to_string(),
+                            asked: at_least,
+                            got: parsed.choices.len(),
+                        })
+                    }
+                });
+            match parsed {
+                Err(e @ LlmError::FewerChoices { .. })
+                    if sent_in_all <= self.config.max_retries =>
+                {
+                    let wait = self
+                        .config
+                        .backoff
+                        .delay(sent_in_all.saturating_sub(1), fastrand::f64());
+                    tracing::debug!(error = %e, attempt = sent_in_all, wait_ms = wait.as_millis() as u64, "model call failed; retrying");
+                    tokio::time::sleep(wait).await;
+                }
+                other => return (other, sent_in_all),
+            }
+        }
+    }
+
+    /// Whether a short answer to `n > 1` is a failure rather than a sign
+    /// that the server ignores `n`.
+    fn honours_n(&self) -> bool {
+        match self.config.n_supported {
+            NSupport::Yes => true,
+            NSupport::No => false,
+            NSupport::Auto => {
+                self.honours_n.load(Ordering::Relaxed) && !self.ignores_n.load(Ordering::Relaxed)
+            }
+        }
     }
 
     /// `count` single-choice requests in parallel (each under the provider limit).
@@ -183,9 +236,10 @@ impl OpenAiCompatible {
         into: &mut Gathered,
     ) -> Result<(), LlmError> {
         let body = self.body(req, 1)?;
-        let answers =
-            futures::future::join_all((0..count).map(|_| self.request(req, headers, body.clone())))
-                .await;
+        let answers = futures::future::join_all(
+            (0..count).map(|_| self.request(req, headers, body.clone(), 1)),
+        )
+        .await;
         let mut first_error = None;
         for (answer, sent) in answers {
             into.requests += sent;
@@ -217,6 +271,24 @@ impl ChatModel for OpenAiCompatible {
     }
 
     async fn complete(&self, req: &ChatRequest) -> Result<ChatResponse, LlmError> {
+        self.complete_counted(req).await.0
+    }
+
+    async fn complete_counted(&self, req: &ChatRequest) -> (Result<ChatResponse, LlmError>, u32) {
+        let mut got = Gathered::default();
+        let result = self.gather(req, &mut got).await;
+        (result, got.requests)
+    }
+}
+
+impl OpenAiCompatible {
+    /// One call's answers into `got`, which keeps count of the requests sent
+    /// even when the call fails.
+    async fn gather(
+        &self,
+        req: &ChatRequest,
+        got: &mut Gathered,
+    ) -> Result<ChatResponse, LlmError> {
         if req.n == 0 {
             return Err(LlmError::Config(format!(
                 "{}: asked for 0 samples; n must be at least 1",
@@ -225,11 +297,13 @@ impl ChatModel for OpenAiCompatible {
         }
         let started = Instant::now();
         let headers = self.headers(&req.role)?;
-        let mut got = Gathered::default();
         if req.n > 1 && self.splits_n() {
-            self.singles(req, &headers, req.n, &mut got).await?;
+            self.singles(req, &headers, req.n, got).await?;
         } else {
-            let (answer, sent) = self.request(req, &headers, self.body(req, req.n)?).await;
+            let at_least = if self.honours_n() { req.n as usize } else { 1 };
+            let (answer, sent) = self
+                .request(req, &headers, self.body(req, req.n)?, at_least)
+                .await;
             got.requests += sent;
             match answer {
                 Ok(parsed) => got.add(parsed),
@@ -238,7 +312,7 @@ impl ChatModel for OpenAiCompatible {
                 Err(LlmError::Status {
                     status: 400 | 422, ..
                 }) if req.n > 1 && self.config.n_supported == NSupport::Auto => {
-                    self.singles(req, &headers, 1, &mut got).await?;
+                    self.singles(req, &headers, 1, got).await?;
                     self.remember_ignores_n(req.n, 0);
                 }
                 Err(e) => return Err(e),
@@ -246,12 +320,17 @@ impl ChatModel for OpenAiCompatible {
             let have = u32::try_from(got.choices.len()).unwrap_or(u32::MAX);
             if req.n > 1 && have < req.n {
                 self.remember_ignores_n(req.n, got.choices.len());
-                self.singles(req, &headers, req.n - have, &mut got).await?;
+                self.singles(req, &headers, req.n - have, got).await?;
+            } else if req.n > 1 {
+                self.honours_n.store(true, Ordering::Relaxed);
             }
         }
         // A server that gives more than asked would tip the planner's counts.
         got.choices.truncate(req.n as usize);
-        let model = got.model.unwrap_or_else(|| self.config.model.clone());
+        let model = got
+            .model
+            .take()
+            .unwrap_or_else(|| self.config.model.clone());
         let price = self
             .config
             .price
@@ -259,7 +338,7 @@ impl ChatModel for OpenAiCompatible {
             .or_else(|| known_price(&model));
         Ok(ChatResponse {
             cost_usd: price.map(|p| p.cost(&got.usage)),
-            choices: got.choices,
+            choices: std::mem::take(&mut got.choices),
             usage: got.usage,
             model,
             requests: got.requests,

@@ -91,7 +91,8 @@ impl From<LlmError> for Failure {
 pub fn is_retryable(error: &LlmError) -> bool {
     match error {
         LlmError::Status { status, .. } => *status == 429 || (500..=599).contains(status),
-        LlmError::Connect { .. } | LlmError::Timeout { .. } => true,
+        // A server with a problem may answer 200 with no choices; like a 5xx.
+        LlmError::Connect { .. } | LlmError::Timeout { .. } | LlmError::FewerChoices { .. } => true,
         LlmError::Malformed { .. }
         | LlmError::VisionRefused { .. }
         | LlmError::MissingKey { .. }

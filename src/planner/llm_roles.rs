@@ -8,7 +8,8 @@ use async_trait::async_trait;
 use super::parse;
 use super::prompts::{Look, Prompts, Sight, action_description};
 use super::roles::{
-    Answer, CallRecord, Policy, Proposal, Refinement, Refiner, Reward, StepContext, WorldModel,
+    Answer, CallRecord, Policy, Proposal, Refinement, Refiner, Reward, RoleError, StepContext,
+    WorldModel,
 };
 use crate::domain::{Action, ImaginedStep, ScoreSample, parse_model_output};
 use crate::llm::{ChatModel, ChatRequest, ChatResponse, ImageDetail, Message, Part};
@@ -55,15 +56,38 @@ impl LlmRole {
         messages: Vec<Message>,
         n: u32,
         temperature: f32,
-    ) -> Result<(ChatResponse, CallRecord), crate::llm::LlmError> {
+    ) -> Result<(ChatResponse, CallRecord), RoleError> {
         let mut request = ChatRequest::new(role, messages);
         request.n = n.max(1);
         request.temperature = Some(temperature);
         request.top_p = Some(0.95);
         request.max_tokens = Some(self.max_tokens);
-        let response = self.model.complete(&request).await?;
-        let record = record(&request, &response, &self.model.id());
-        Ok((response, record))
+        let started = std::time::Instant::now();
+        match self.model.complete_counted(&request).await {
+            (Ok(response), _) => {
+                let record = record(&request, &response, &self.model.id());
+                Ok((response, record))
+            }
+            (Err(error), sent) => {
+                // The failed call is recorded too: its requests were sent
+                // (and may be billed), and the inspector shows why it failed.
+                let failed = ChatResponse {
+                    choices: Vec::new(),
+                    usage: Default::default(),
+                    model: self.model.id(),
+                    // Failed attempts bring no tokens to pay for.
+                    cost_usd: Some(0.0),
+                    requests: sent,
+                    latency: started.elapsed(),
+                };
+                let mut call = record(&request, &failed, &self.model.id());
+                call.error = Some(error.to_string());
+                Err(RoleError::Call {
+                    error,
+                    call: Box::new(call),
+                })
+            }
+        }
     }
 }
 
@@ -97,6 +121,7 @@ fn record(request: &ChatRequest, response: &ChatResponse, model: &str) -> CallRe
         requests: response.requests,
         images: request.image_count(),
         latency_ms: response.latency.as_millis() as u64,
+        error: None,
     }
 }
 

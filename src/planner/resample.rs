@@ -62,7 +62,8 @@ pub async fn resimulate(
                                 message: format!("candidate {i}, trajectory {t}: {e}"),
                             },
                         );
-                        Vec::new()
+                        // The failed call is recorded with its error.
+                        e.call().cloned().into_iter().collect()
                     }
                 }
             });

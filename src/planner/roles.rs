@@ -44,14 +44,34 @@ pub struct CallRecord {
     /// Input characters that repeat an earlier request's prefix in this step.
     pub prompt_chars: usize,
     pub latency_ms: u64,
+    /// Why the call failed (after its retries); its requests still count.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum RoleError {
     #[error(transparent)]
     Model(#[from] LlmError),
+    /// A model call that failed, with its record: what was asked, how many
+    /// requests it took, and the error.
+    #[error("{error}")]
+    Call {
+        error: LlmError,
+        call: Box<CallRecord>,
+    },
     #[error("{role}: {reason}")]
     Offline { role: &'static str, reason: String },
+}
+
+impl RoleError {
+    /// The record of the failed call, when a model call failed.
+    pub fn call(&self) -> Option<&CallRecord> {
+        match self {
+            RoleError::Call { call, .. } => Some(call),
+            RoleError::Model(_) | RoleError::Offline { .. } => None,
+        }
+    }
 }
 
 /// Answers with the records of the model calls it made.

@@ -138,10 +138,7 @@ async fn observe(
         screenshot: true,
         som: roles.som,
     };
-    let (obs, _) = browser
-        .observe(options)
-        .await
-        .map_err(|e| e.to_string())?;
+    let (obs, _) = browser.observe(options).await.map_err(|e| e.to_string())?;
     send(
         events,
         PlanEvent::Observed {
@@ -232,6 +229,10 @@ async fn episode(
         let mut plan = match planned {
             Ok(p) => p,
             Err(e) => {
+                // The failed call's requests were sent: they count.
+                let failed: Vec<CallRecord> = e.call().cloned().into_iter().collect();
+                report.add_calls(&failed);
+                usage.add(&failed);
                 report.error = Some(e.to_string());
                 on_step(&report);
                 return summary(RunStatus::Error, step, None, Some(e.to_string()), &usage);

@@ -91,6 +91,15 @@ pub enum PlanError {
     Propose(RoleError),
 }
 
+impl PlanError {
+    /// The model call that failed, for the run's usage (its event is sent).
+    pub fn call(&self) -> Option<&CallRecord> {
+        match self {
+            PlanError::Propose(e) => e.call(),
+        }
+    }
+}
+
 /// The outcome of one step: candidates with their trajectories and the choice.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct StepPlan {
@@ -140,6 +149,14 @@ impl Sink {
         }
     }
 
+    /// Records the call a role failed on, if a model call failed: it is a
+    /// `call` event with its error, and its requests count in the usage.
+    fn failed(&self, error: &RoleError) {
+        if let Some(call) = error.call() {
+            self.calls(vec![call.clone()]);
+        }
+    }
+
     fn take_calls(&self) -> Vec<CallRecord> {
         std::mem::take(&mut *self.calls.lock().unwrap_or_else(|p| p.into_inner()))
     }
@@ -157,11 +174,13 @@ pub async fn plan_step(
         calls: Arc::default(),
     };
     let n = settings.proposal_samples();
-    let (proposals, records) = roles
-        .policy
-        .propose(ctx, n)
-        .await
-        .map_err(PlanError::Propose)?;
+    let (proposals, records) = match roles.policy.propose(ctx, n).await {
+        Ok(answer) => answer,
+        Err(e) => {
+            sink.failed(&e);
+            return Err(PlanError::Propose(e));
+        }
+    };
     sink.calls(records);
     let (mut candidates, unreadable) = rank(&proposals, settings.candidates);
     sink.emit(PlanEvent::Proposed {
@@ -288,10 +307,13 @@ async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], 
                 readable: refinement.readable,
             });
         }
-        Err(e) => sink.emit(PlanEvent::Error {
-            stage: "refine".into(),
-            message: format!("{e}; keeping every candidate"),
-        }),
+        Err(e) => {
+            sink.failed(&e);
+            sink.emit(PlanEvent::Error {
+                stage: "refine".into(),
+                message: format!("{e}; keeping every candidate"),
+            });
+        }
     }
 }
 
@@ -324,7 +346,10 @@ impl ScoreCache {
                     sink.calls(records);
                     Ok(s)
                 }
-                Err(e) => Err(e.to_string()),
+                Err(e) => {
+                    sink.failed(&e);
+                    Err(e.to_string())
+                }
             }
         }
         .boxed()
@@ -387,6 +412,7 @@ async fn simulate_candidate(
             changes
         }
         Err(e) => {
+            sink.failed(&e);
             sink.emit(PlanEvent::Failed {
                 candidate,
                 trajectory: None,
@@ -499,6 +525,7 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
                 proposals
             }
             Err(e) => {
+                sim.sink.failed(&e);
                 for (t, trajectory) in &mut group {
                     fail(trajectory, sim.candidate, *t, e.to_string(), sim.sink);
                 }
@@ -564,6 +591,7 @@ async fn imagine(
                 changes
             }
             Err(e) => {
+                sim.sink.failed(&e);
                 for (t, trajectory) in &mut members {
                     fail(trajectory, sim.candidate, *t, e.to_string(), sim.sink);
                 }
@@ -670,11 +698,14 @@ async fn rerank(
                 });
                 candidates[i].direct_samples = samples;
             }
-            Err(e) => sink.emit(PlanEvent::Failed {
-                candidate: i,
-                trajectory: None,
-                error: e.to_string(),
-            }),
+            Err(e) => {
+                sink.failed(&e);
+                sink.emit(PlanEvent::Failed {
+                    candidate: i,
+                    trajectory: None,
+                    error: e.to_string(),
+                });
+            }
         }
     }
 }

@@ -176,6 +176,8 @@ impl Search<'_> {
             }
             Err(e) => {
                 tracing::warn!("tree search: valuing a page failed: {e}");
+                // Its requests were sent: they count in the usage.
+                self.outcome.calls.extend(e.call().cloned());
                 None
             }
         }

@@ -151,6 +151,7 @@ fn a_model_call_prompt_and_response() {
                 images: 1,
                 prompt_chars: 0,
                 latency_ms: 850,
+                error: None,
             },
         },
     );
