@@ -14,7 +14,9 @@ fn main() -> ExitCode {
     {
         Ok(rt) => rt,
         Err(e) => {
-            eprintln!("dreamscope: cannot start the async runtime: {e}");
+            cli::output::err(format_args!(
+                "dreamscope: cannot start the async runtime: {e}"
+            ));
             return ExitCode::from(2);
         }
     };
@@ -22,7 +24,8 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             // `{:#}` puts the whole chain of causes on one line.
-            eprintln!("dreamscope: {e:#}");
+            // Masked: a message may quote a URL with credentials.
+            cli::output::err(format_args!("dreamscope: {e:#}"));
             ExitCode::from(2)
         }
     }

@@ -432,7 +432,7 @@ async fn a_typed_password_never_reaches_the_session() {
         max_steps: 1,
     };
     let tmp = tempfile::tempdir().unwrap();
-    let mut masker = Masker::new();
+    let masker = Masker::new();
     masker.add_secret(KEY);
     let recorder =
         Recorder::create_with(&tmp.path().join("s"), &meta(&config.task), masker).unwrap();

@@ -25,6 +25,7 @@ use dreamscope::sandbox::{SandboxServer, Site};
 use dreamscope::session::mask::Masker;
 
 use super::BrowserArgs;
+use super::output::errln;
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -141,16 +142,16 @@ fn write_outputs(
     out: Option<&PathBuf>,
     markdown: Option<&PathBuf>,
 ) -> anyhow::Result<()> {
-    print!("{}", report.table());
+    super::output::out_text(&report.table());
     if let Some(path) = out {
         std::fs::write(path, serde_json::to_string_pretty(report)?)
             .with_context(|| format!("cannot write the report to {}", path.display()))?;
-        eprintln!("dreamscope: the JSON report is in {}", path.display());
+        errln!("dreamscope: the JSON report is in {}", path.display());
     }
     if let Some(path) = markdown {
         std::fs::write(path, report.markdown())
             .with_context(|| format!("cannot write the table to {}", path.display()))?;
-        eprintln!("dreamscope: the Markdown table is in {}", path.display());
+        errln!("dreamscope: the Markdown table is in {}", path.display());
     }
     Ok(())
 }
@@ -209,7 +210,7 @@ async fn bench(args: BenchRunArgs) -> anyhow::Result<ExitCode> {
         names.policy, names.refiner, names.world_model, names.reward
     );
     if names.any_offline() {
-        eprintln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
+        errln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
     }
     let mut options = args.browser.options()?;
     // Nothing on the sandbox needs the web.
@@ -219,7 +220,7 @@ async fn bench(args: BenchRunArgs) -> anyhow::Result<ExitCode> {
         .flat_map(|t| planners.iter().map(move |p| (t.clone(), *p)))
         .collect();
     let total = queue.len();
-    eprintln!(
+    errln!(
         "dreamscope: {} tasks x {} planners = {total} runs, {} at a time",
         tasks.len(),
         planners.len(),

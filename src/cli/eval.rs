@@ -11,6 +11,8 @@ use clap::{Args, Subcommand};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::session::intrinsic::{EvalSettings, evaluate, read_dataset};
 
+use super::output::{errln, outln};
+
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     #[command(subcommand)]
@@ -58,7 +60,7 @@ pub async fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     let config = super::models::load(args.models.as_deref(), args.offline)?;
     let roles = super::models::roles(&config, Arc::new(Prompts::default()))?;
     if roles.describe.any_offline() {
-        eprintln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
+        errln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
     }
     let report = evaluate(
         &states,
@@ -69,7 +71,7 @@ pub async fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         },
     )
     .await;
-    eprint!("{}", report.table());
-    println!("{}", serde_json::to_string(&report)?);
+    super::output::err_text(&report.table());
+    outln!("{}", serde_json::to_string(&report)?);
     Ok(ExitCode::SUCCESS)
 }

@@ -23,6 +23,7 @@ use dreamscope::shard::Shard;
 
 use super::BrowserArgs;
 use super::models::RoleModels;
+use super::output::{errln, outln};
 use super::sandbox::SiteChoice;
 
 #[derive(Debug, Args)]
@@ -196,14 +197,14 @@ pub async fn run(args: ExploreArgs) -> anyhow::Result<ExitCode> {
     let mine = shard_seeds(&all, shard);
     let (store, resume) = Store::open(&args.out, &Manifest::of_run(&settings, shard, &all))?;
     if mine.is_empty() {
-        eprintln!(
+        errln!(
             "dreamscope: shard {shard} holds none of the {} seeds; nothing to do",
             all.len()
         );
         return Ok(ExitCode::SUCCESS);
     }
     let resumed: usize = resume.walks.values().map(|p| p.instances).sum();
-    eprintln!(
+    errln!(
         "dreamscope: exploring {} seeds x {} walks x {} steps into {}, {} at a time{}; {}",
         mine.len(),
         settings.walks,
@@ -239,17 +240,17 @@ pub async fn run(args: ExploreArgs) -> anyhow::Result<ExitCode> {
     match outcome {
         Some(Err(e)) => Err(e),
         None => {
-            eprint!("{}", summary.table());
-            println!("{}", serde_json::to_string(&summary)?);
-            eprintln!(
+            super::output::err_text(&summary.table());
+            outln!("{}", serde_json::to_string(&summary)?);
+            errln!(
                 "dreamscope: stopped; the same command continues where this run stopped ({})",
                 args.out.display()
             );
             Ok(ExitCode::from(1))
         }
         Some(Ok(_)) => {
-            eprint!("{}", summary.table());
-            println!("{}", serde_json::to_string(&summary)?);
+            super::output::err_text(&summary.table());
+            outln!("{}", serde_json::to_string(&summary)?);
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -285,7 +286,7 @@ impl Work<'_> {
                 Ok(()) => return Ok(()),
                 Err(ExploreError::BrowserLost) if relaunches < RELAUNCHES => {
                     relaunches += 1;
-                    eprintln!(
+                    errln!(
                         "dreamscope: a browser was lost; starting a new one ({relaunches}/{RELAUNCHES})"
                     );
                 }

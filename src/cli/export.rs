@@ -10,6 +10,8 @@ use clap::{Args, ValueEnum};
 
 use dreamscope::session::{html, intrinsic, training};
 
+use super::output::errln;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
     /// One self-contained HTML file (screenshots embedded).
@@ -64,17 +66,20 @@ pub fn run(args: ExportArgs) -> anyhow::Result<ExitCode> {
         Format::Intrinsic => {
             let items = intrinsic::intrinsic_states(&session)?;
             if items.is_empty() {
-                eprintln!(
+                errln!(
                     "dreamscope: no step of this session was decided by a person, so there are no states to export"
                 );
             }
             (jsonl(&items)?, items.len())
         }
     };
+    // The journal was masked as it was written; this catches credentials in
+    // sessions written before that, and anything the renderers add.
+    let text = super::output::masker().scrub(&text);
     match &args.output {
         Some(out) => {
             write_whole(out, &text)?;
-            eprintln!("dreamscope: wrote {} ({count} items)", out.display());
+            errln!("dreamscope: wrote {} ({count} items)", out.display());
         }
         None => std::io::stdout().write_all(text.as_bytes())?,
     }

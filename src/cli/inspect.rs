@@ -17,6 +17,7 @@ use dreamscope::sandbox::SandboxServer;
 use dreamscope::tui::theme::Theme;
 use dreamscope::tui::{self, Inspect};
 
+use super::output::errln;
 use super::run::{RunArgs, roles, run_config, session_meta, start_url};
 
 /// The demo: the shop, a sample task, the models the environment gives
@@ -106,6 +107,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let mut options = args.browser.options()?;
     let mut sandbox: Vec<SandboxServer> = Vec::new();
     let start_url = start_url(&args, &mut options, &mut sandbox).await?;
+    masker.add_url(&start_url);
     let config = run_config(&args, &start_url);
     let app = app::Config {
         task: config.task.clone(),
@@ -119,7 +121,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let browser: Arc<dyn Browser> = Arc::new(CdpBrowser::launch(&options).await?);
     let meta = session_meta(args.autonomy, &config, &roles, browser.as_ref()).await;
     let (session_dir, record, recorder) =
-        match super::replay::start_session(&args.session_dir, &meta, masker, |_| {}) {
+        match super::replay::start_session(&args.session_dir, &meta, masker.clone(), |_| {}) {
             Ok(s) => s,
             Err(e) => {
                 let _ = browser.close().await;
@@ -133,18 +135,19 @@ pub async fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
         app,
         theme,
         record: Some(record),
+        masker,
     })
     .await;
     super::replay::finish_session(recorder).await;
     for server in sandbox {
         server.shutdown().await;
     }
-    eprintln!("dreamscope: the session is in {}", session_dir.display());
+    errln!("dreamscope: the session is in {}", session_dir.display());
     let summary = outcome.context("the terminal")?;
     // The terminal is ours again: one line on what happened.
     Ok(match summary {
         Some(s) => {
-            eprintln!(
+            errln!(
                 "dreamscope: {:?} after {} steps{}",
                 s.status,
                 s.steps,
@@ -156,7 +159,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
             ExitCode::from(s.status.exit_code())
         }
         None => {
-            eprintln!("dreamscope: quit before the run ended");
+            errln!("dreamscope: quit before the run ended");
             ExitCode::from(RunStatus::Quit.exit_code())
         }
     })

@@ -9,6 +9,7 @@ mod inspect;
 mod logging;
 mod models;
 mod observe;
+pub(crate) mod output;
 mod progress;
 mod prompts;
 mod replay;
@@ -102,7 +103,9 @@ impl BrowserArgs {
 }
 
 pub async fn run(cli: Cli) -> anyhow::Result<ExitCode> {
-    logging::init(cli.log.as_deref());
+    // The process's one masker: the log, stdout and stderr, the journal and
+    // the inspector all go through it; the commands teach it the run's keys.
+    logging::init(cli.log.as_deref(), output::masker());
     match cli.command {
         None => inspect::demo().await,
         Some(Command::Observe(args)) => observe::run(args).await,

@@ -12,6 +12,7 @@ use dreamscope::domain::Observation;
 use dreamscope::sandbox::{SandboxServer, Site};
 
 use super::BrowserArgs;
+use super::output::{errln, outln};
 
 #[derive(Debug, Args)]
 pub struct ObserveArgs {
@@ -137,7 +138,7 @@ pub async fn run(args: ObserveArgs) -> anyhow::Result<ExitCode> {
 async fn observe(browser: &CdpBrowser, url: &str, args: &ObserveArgs) -> anyhow::Result<ExitCode> {
     let opened = browser.goto(url).await?;
     if opened.settle == Settle::Deadline {
-        eprintln!(
+        errln!(
             "dreamscope: warning: {url} was still loading after {}s; observing what is there",
             opened.settle_ms / 1000
         );
@@ -165,9 +166,9 @@ async fn observe(browser: &CdpBrowser, url: &str, args: &ObserveArgs) -> anyhow:
             timing_ms: timing,
             screenshot: args.screenshot.as_deref(),
         };
-        println!("{}", serde_json::to_string_pretty(&json)?);
+        outln!("{}", serde_json::to_string_pretty(&json)?);
     } else {
-        print!("{observation}");
+        super::output::out_text(&observation.to_string());
     }
     Ok(ExitCode::SUCCESS)
 }

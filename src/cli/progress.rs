@@ -9,6 +9,8 @@ const WIDTH: usize = 30;
 /// `done`/`total` `unit`s. Off a terminal only lines are printed, so logs
 /// of batch jobs stay readable.
 pub fn report(line: Option<&str>, done: usize, total: usize, unit: &str) {
+    let masked = line.map(|l| super::output::masker().scrub(l));
+    let line = masked.as_deref();
     let mut err = std::io::stderr().lock();
     if !err.is_terminal() {
         if let Some(line) = line {

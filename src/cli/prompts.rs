@@ -10,6 +10,8 @@ use clap::Args;
 
 use dreamscope::planner::prompts::{NAMES, Prompts, builtin, placeholders};
 
+use super::output::{errln, outln};
+
 #[derive(Debug, Args)]
 pub struct PromptsArgs {
     /// Write every built-in template to DIR/NAME.txt (existing files are kept).
@@ -42,14 +44,14 @@ pub fn load_dir(dir: &Path) -> anyhow::Result<Prompts> {
 
 pub fn prompts_command(args: PromptsArgs) -> anyhow::Result<ExitCode> {
     let Some(dir) = args.dump else {
-        println!("prompt templates (override any with --prompts DIR holding NAME.txt):");
+        outln!("prompt templates (override any with --prompts DIR holding NAME.txt):");
         for name in NAMES {
             let gets = placeholders(name)
                 .iter()
                 .map(|p| format!("{{{{{p}}}}}"))
                 .collect::<Vec<_>>()
                 .join(" ");
-            println!("  {name:<22} {gets}");
+            outln!("  {name:<22} {gets}");
         }
         return Ok(ExitCode::SUCCESS);
     };
@@ -57,13 +59,13 @@ pub fn prompts_command(args: PromptsArgs) -> anyhow::Result<ExitCode> {
     for name in NAMES {
         let path = dir.join(format!("{name}.txt"));
         if path.exists() {
-            eprintln!("dreamscope: kept {} (it exists)", path.display());
+            errln!("dreamscope: kept {} (it exists)", path.display());
             continue;
         }
         std::fs::write(&path, builtin(name))
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
-    eprintln!(
+    errln!(
         "dreamscope: the templates are in {}; edit them and pass --prompts {}",
         dir.display(),
         dir.display()

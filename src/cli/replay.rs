@@ -10,6 +10,7 @@ use clap::Args;
 use tokio::sync::mpsc::UnboundedSender;
 use tokio::task::JoinHandle;
 
+use super::output::{errln, outln};
 use clap::ValueEnum as _;
 use dreamscope::app::{self, replay::Book};
 use dreamscope::domain::Screenshot;
@@ -58,7 +59,7 @@ pub struct ReplayArgs {
 pub fn open(dir: &Path) -> anyhow::Result<Session> {
     let session = Session::open(dir)?;
     if let Some(t) = &session.truncated {
-        eprintln!("dreamscope: note: {t}");
+        errln!("dreamscope: note: {t}");
     }
     Ok(session)
 }
@@ -72,17 +73,17 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
         return inspect(&args, session).await;
     }
     for report in session.reports() {
-        println!("{}", serde_json::to_string(report)?);
+        outln!("{}", serde_json::to_string(report)?);
     }
     match session.summary() {
         Some(summary) => {
             let mut summary = summary.clone();
             summary.session = Some(args.session.display().to_string());
-            println!("{}", serde_json::to_string(&summary)?);
+            outln!("{}", serde_json::to_string(&summary)?);
             Ok(ExitCode::from(summary.status.exit_code()))
         }
         None => {
-            eprintln!("dreamscope: the run did not finish: the session has no summary");
+            errln!("dreamscope: the run did not finish: the session has no summary");
             Ok(ExitCode::from(1))
         }
     }
@@ -103,21 +104,19 @@ async fn inspect(args: &ReplayArgs, session: Session) -> anyhow::Result<ExitCode
         keymap,
         read_only: true,
     };
-    // The screenshot each step planned on, read when the step is shown.
-    let shots: std::collections::BTreeMap<u32, PathBuf> = session
-        .steps()
-        .filter_map(|view| Some((view.step, view.shot()?.to_path_buf())))
-        .collect();
-    let loader: ShotLoader = Box::new(move |step| {
-        let path = shots.get(&step)?;
-        match std::fs::read(path) {
-            Ok(png) => Some(Screenshot { png }),
-            Err(e) => {
-                tracing::warn!(path = %path.display(), "cannot read a screenshot: {e}");
-                None
-            }
-        }
-    });
+    // The screenshots each step planned on, read when the step is shown.
+    let loader = shot_loader(
+        session
+            .steps()
+            .filter_map(|view| Some((view.step, view.shot()?.to_path_buf())))
+            .collect(),
+    );
+    let marked = shot_loader(
+        session
+            .steps()
+            .filter_map(|view| Some((view.step, view.som_shot()?.to_path_buf())))
+            .collect(),
+    );
     let book = Book::new(session.entries.into_iter().map(|e| e.event).collect());
     if book.last() == 0 {
         anyhow::bail!(
@@ -130,6 +129,7 @@ async fn inspect(args: &ReplayArgs, session: Session) -> anyhow::Result<ExitCode
         app: config,
         theme,
         shots: loader,
+        marked,
         start: args.step,
     })
     .await
@@ -142,7 +142,7 @@ async fn resimulate_command(args: &ReplayArgs, session: &Session) -> anyhow::Res
     let roles = super::models::roles(&config, Arc::new(Prompts::default()))?;
     let names = &roles.describe;
     if names.any_offline() {
-        eprintln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
+        errln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
     }
     let settings = session.meta.settings.into();
     let (_, summary) = resimulate(session, &roles, &settings, |r| {
@@ -150,7 +150,7 @@ async fn resimulate_command(args: &ReplayArgs, session: &Session) -> anyhow::Res
             a.as_ref()
                 .map_or_else(|| "-".to_string(), ToString::to_string)
         };
-        eprintln!(
+        errln!(
             "step {}: recorded {}, now {}{}",
             r.step,
             show(&r.recorded),
@@ -162,26 +162,33 @@ async fn resimulate_command(args: &ReplayArgs, session: &Session) -> anyhow::Res
             }
         );
         match serde_json::to_string(r) {
-            Ok(line) => println!("{line}"),
-            Err(e) => eprintln!("dreamscope: cannot print step {}: {e}", r.step),
+            Ok(line) => outln!("{line}"),
+            Err(e) => errln!("dreamscope: cannot print step {}: {e}", r.step),
         }
     })
     .await;
-    eprintln!(
+    errln!(
         "dreamscope: {} steps re-simulated: {} the same, {} differ, {} failed",
-        summary.steps, summary.same, summary.differ, summary.errors
+        summary.steps,
+        summary.same,
+        summary.differ,
+        summary.errors
     );
-    println!("{}", serde_json::to_string(&summary)?);
+    outln!("{}", serde_json::to_string(&summary)?);
     Ok(ExitCode::SUCCESS)
 }
 
-/// A masker that knows every API key of the run's models, so none can reach
-/// the journal even if a prompt or an error quoted it.
+/// The process's masker, taught every API key and every `base_url` password
+/// of the run's models, so none can reach an output even if a prompt or an
+/// error quoted it.
 pub fn masker_for(config: &ModelsConfig) -> Masker {
-    let mut m = Masker::new();
+    let m = super::output::masker();
     for spec in config.roles.values() {
         if let Some(key) = &spec.api_key {
             m.add_secret(key.expose());
+        }
+        if let Some(url) = &spec.base_url {
+            m.add_url(url);
         }
     }
     m
@@ -218,7 +225,21 @@ pub fn start_session(
 pub async fn finish_session(task: RecorderTask) {
     match task.await {
         Ok(Ok(_)) => {}
-        Ok(Err(e)) => eprintln!("dreamscope: the session is incomplete: {e}"),
-        Err(e) => eprintln!("dreamscope: the session recorder stopped: {e}"),
+        Ok(Err(e)) => errln!("dreamscope: the session is incomplete: {e}"),
+        Err(e) => errln!("dreamscope: the session recorder stopped: {e}"),
     }
+}
+
+/// Reads a step's screenshot file when the step is shown.
+fn shot_loader(paths: std::collections::BTreeMap<u32, PathBuf>) -> ShotLoader {
+    Box::new(move |step| {
+        let path = paths.get(&step)?;
+        match std::fs::read(path) {
+            Ok(png) => Some(Screenshot { png }),
+            Err(e) => {
+                tracing::warn!(path = %path.display(), "cannot read a screenshot: {e}");
+                None
+            }
+        }
+    })
 }

@@ -17,6 +17,7 @@ use dreamscope::session::meta::utc_stamps;
 use dreamscope::session::{FORMAT_VERSION, SessionMeta};
 
 use super::BrowserArgs;
+use super::output::{errln, outln};
 use super::sandbox::SiteChoice;
 
 #[derive(Debug, Args)]
@@ -178,14 +179,18 @@ pub async fn run_command(args: RunArgs) -> anyhow::Result<ExitCode> {
     let mut options = args.browser.options()?;
     let mut sandbox: Vec<SandboxServer> = Vec::new();
     let start_url = start_url(&args, &mut options, &mut sandbox).await?;
+    masker.add_url(&start_url);
     let config = run_config(&args, &start_url);
     let names = &roles.describe;
     if names.any_offline() {
-        eprintln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
+        errln!("dreamscope: some roles use the OFFLINE models (lexical, no language model)");
     }
-    eprintln!(
+    errln!(
         "dreamscope: policy {}, refiner {}, world model {}, reward {}",
-        names.policy, names.refiner, names.world_model, names.reward
+        names.policy,
+        names.refiner,
+        names.world_model,
+        names.reward
     );
     let browser = CdpBrowser::launch(&options).await?;
     let meta = session_meta(args.autonomy, &config, &roles, &browser).await;
@@ -200,7 +205,7 @@ pub async fn run_command(args: RunArgs) -> anyhow::Result<ExitCode> {
             .as_ref()
             .map(ToString::to_string)
             .unwrap_or_else(|| "-".into());
-        eprintln!(
+        errln!(
             "step {}: {chosen}{}{}",
             report.step,
             if report.executed {
@@ -215,30 +220,34 @@ pub async fn run_command(args: RunArgs) -> anyhow::Result<ExitCode> {
                 .unwrap_or_default()
         );
         match serde_json::to_string(report) {
-            Ok(line) => println!("{line}"),
-            Err(e) => eprintln!("dreamscope: cannot print step {}: {e}", report.step),
+            Ok(line) => outln!("{line}"),
+            Err(e) => errln!("dreamscope: cannot print step {}: {e}", report.step),
         }
     };
     let (session_dir, events, recorder) =
-        match super::replay::start_session(&args.session_dir, &meta, masker, print_step) {
+        match super::replay::start_session(&args.session_dir, &meta, masker.clone(), print_step) {
             Ok(s) => s,
             Err(e) => {
                 let _ = browser.close().await;
                 return Err(e);
             }
         };
-    eprintln!(
+    errln!(
         "dreamscope: saving the session in {}",
         session_dir.display()
     );
-    let mut summary = run(&browser, &roles, &config, Some(events), |_| {}).await;
+    let summary = run(&browser, &roles, &config, Some(events), |_| {}).await;
     super::replay::finish_session(recorder).await;
+    // Printed as the journal holds it, so a replay prints the same.
+    let mut summary = summary;
+    summary.answer = summary.answer.map(|a| masker.scrub(&a));
+    summary.error = summary.error.map(|e| masker.scrub(&e));
     summary.session = Some(session_dir.display().to_string());
     let _ = browser.close().await;
     for server in sandbox {
         server.shutdown().await;
     }
-    println!("{}", serde_json::to_string(&summary)?);
+    outln!("{}", serde_json::to_string(&summary)?);
     if summary.status == RunStatus::Error && summary.steps == 0 {
         // The run never started: a setup problem.
         anyhow::bail!(

@@ -6,6 +6,8 @@ use clap::{Args, ValueEnum};
 
 use dreamscope::sandbox::{Site, start_sites};
 
+use super::output::{errln, outln};
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SiteChoice {
     Shop,
@@ -38,9 +40,9 @@ pub struct SandboxArgs {
 pub async fn run(args: SandboxArgs) -> anyhow::Result<ExitCode> {
     let servers = start_sites(&args.site.sites(), args.port).await?;
     for server in &servers {
-        println!("{:<12} {}", server.site().name(), server.url());
+        outln!("{:<12} {}", server.site().name(), server.url());
     }
-    eprintln!("serving on 127.0.0.1 only; POST /__reset restores the seed data; Ctrl-C stops");
+    errln!("serving on 127.0.0.1 only; POST /__reset restores the seed data; Ctrl-C stops");
     tokio::signal::ctrl_c().await?;
     for server in servers {
         server.shutdown().await;

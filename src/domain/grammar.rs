@@ -570,6 +570,9 @@ const KEY_ALIASES: [(&str, &str); 10] = [
     ("spacebar", "Space"),
 ];
 
+/// What a masked key press reads as (the masking layer's stand-in).
+pub const MASKED_KEY: &str = "********";
+
 /// Canonical key combination: modifiers first as written, each key in its
 /// canonical name; a single character stays as it is (`a`, `A`, `/`).
 fn normalize_keys(raw: &str) -> Result<String, ParseError> {
@@ -578,6 +581,12 @@ fn normalize_keys(raw: &str) -> Result<String, ParseError> {
     };
     if raw.is_empty() {
         return Err(bad());
+    }
+    // A key pressed into a password field is written masked in sessions and
+    // outputs; it reads back as it is (no key has this name, so it can never
+    // be pressed by mistake).
+    if raw == MASKED_KEY {
+        return Ok(raw.to_string());
     }
     // `+` itself is a key: `+`, `Control++`.
     let mut parts: Vec<&str> = if raw == "+" {

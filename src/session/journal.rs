@@ -92,7 +92,7 @@ impl Recorder {
     pub fn create_with(
         dir: &Path,
         meta: &SessionMeta,
-        mut masker: Masker,
+        masker: Masker,
     ) -> Result<Recorder, SessionError> {
         if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(SessionError::io("create", parent))?;
@@ -135,19 +135,17 @@ impl Recorder {
         masker: Masker,
     ) -> Result<Recorder, SessionError> {
         let name = session_folder_name(std::time::SystemTime::now(), &meta.task);
-        let mut masker = Some(masker);
         for k in 1..100 {
             let dir = if k == 1 {
                 parent.join(&name)
             } else {
                 parent.join(format!("{name}-{k}"))
             };
-            match Recorder::create_with(&dir, meta, masker.take().unwrap_or_default()) {
-                Err(SessionError::Exists { .. }) => {
-                    // Nothing was written; try the next name.
-                    masker = Some(Masker::new());
-                    continue;
-                }
+            // Every try gets the run's own masker (a clone shares what it
+            // knows): a fresh one would not know the run's keys.
+            match Recorder::create_with(&dir, meta, masker.clone()) {
+                // Nothing was written; try the next name.
+                Err(SessionError::Exists { .. }) => continue,
                 other => return other,
             }
         }
@@ -169,15 +167,20 @@ impl Recorder {
         self.n == 0
     }
 
+    /// The masker every line goes through (shared with the run's other outputs).
+    pub fn masker(&self) -> &Masker {
+        &self.masker
+    }
+
     /// Appends one event (and its screenshot); returns its number.
     pub fn record(&mut self, event: &PlanEvent) -> Result<u64, SessionError> {
         let n = self.n + 1;
         let mut value = serde_json::to_value(event)?;
         let mut shot = None;
         let mut som_shot = None;
-        if let PlanEvent::Observed { observation, .. } = event {
+        if let PlanEvent::Observed { observation, step } = event {
             if let Some(obs) = value.get_mut("observation") {
-                self.masker.observe(obs);
+                self.masker.observe(*step, obs);
             }
             if let Some(png) = observation
                 .screenshot
@@ -200,6 +203,13 @@ impl Recorder {
                 std::fs::write(&path, &png.png).map_err(SessionError::io("write", &path))?;
                 som_shot = Some(rel);
             }
+        }
+        if let PlanEvent::Executed {
+            action,
+            error: None,
+        } = event
+        {
+            self.masker.executed(action);
         }
         self.masker.scrub_value(&mut value);
         let line = Line {
@@ -232,7 +242,9 @@ pub fn spawn_recorder(
 
 /// [`spawn_recorder`], calling `then` with each event once it is on disk
 /// (or, after a recording error, as it arrives): whatever `then` reports,
-/// such as a step line on stdout, is never ahead of the journal.
+/// such as a step line on stdout, is never ahead of the journal. `then` sees
+/// the event masked as the journal holds it, so what it prints is what a
+/// replay of the journal prints.
 pub fn spawn_recorder_then(
     mut recorder: Recorder,
     mut rx: UnboundedReceiver<PlanEvent>,
@@ -247,7 +259,7 @@ pub fn spawn_recorder_then(
                 tracing::error!(error = %e, "session recording stopped");
                 failed = Some(e);
             }
-            then(&event);
+            then(&recorder.masker.mask_event(&event));
         }
         match failed {
             Some(e) => Err(e),

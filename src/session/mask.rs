@@ -1,36 +1,82 @@
-//! What the journal never writes (DESIGN §4, §7): API keys, Authorization
-//! headers, credentials in URLs, and text typed into password fields.
+//! The one masking layer in front of every output: the journal, stdout and
+//! stderr, the log file, the exports and the inspector. Secrets are API keys,
+//! Authorization headers, credentials in URLs (userinfo), and what is typed
+//! into password fields, by `type` or by key presses.
 //!
 //! The browser already masks password values in observations; what remains
-//! is the *action* `type [id] [secret]` into a password field, which appears
-//! in candidates, imagined steps, decisions, step reports and the raw model
-//! answers of call records, and the secret itself wherever a model repeats
-//! it. The [`Masker`] knows which ids are password fields (from the last two
-//! observations: a step's report arrives after the next page was observed),
-//! learns a secret from any `type [id] [...]` into one of them, and replaces
-//! every later occurrence of a learned secret. A secret shorter than
-//! [`MIN_LITERAL`] characters is masked inside actions only: replacing every
-//! "a" in a journal would destroy it. Text that reached the journal before the
-//! secret was first typed (the task, if the task spells out the password) is
-//! not rewritten: give passwords to the agent some other way.
+//! is the *action* `type [id] [secret]` into a password field, or `press [x]`
+//! while one has focus, which appears in candidates, imagined steps,
+//! decisions, step reports and the raw model answers of call records, and
+//! the secret itself wherever a model repeats it. The [`Masker`] knows which
+//! ids are password fields (from the last two observed steps: a step's report
+//! arrives after the next page was observed), learns a secret from any
+//! `type [id] [...]` into one of them, and replaces every later occurrence of
+//! a learned secret. A secret shorter than [`MIN_LITERAL`] characters is
+//! masked inside actions only: replacing every "a" in a journal would destroy
+//! it. Text that reached an output before the secret was first typed (the
+//! task, if the task spells out the password) is not rewritten: give
+//! passwords to the agent some other way.
 
-use std::collections::HashSet;
+use std::collections::{BTreeMap, HashSet};
+use std::sync::{Arc, PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
 
+use serde::Serialize;
+use serde::de::DeserializeOwned;
 use serde_json::Value;
 
-/// What a masked secret reads as.
-pub const MASK: &str = "********";
+use crate::planner::PlanEvent;
+
+/// What a masked secret reads as; the action grammar reads a masked key
+/// press back, so a masked journal still opens.
+pub const MASK: &str = crate::domain::grammar::MASKED_KEY;
 
 /// Secrets shorter than this are masked in actions but not everywhere.
 pub const MIN_LITERAL: usize = 3;
 
+/// How many of the latest observed steps decide which fields are password
+/// fields: a step's report arrives after the next page was observed.
+const STEPS_KEPT: usize = 2;
+
+/// The password fields of one observed page.
 #[derive(Debug, Default, Clone)]
-pub struct Masker {
-    previous_ids: HashSet<u32>,
-    current_ids: HashSet<u32>,
+struct Fields {
+    ids: HashSet<u32>,
+    /// The element that has focus is a password field: key presses type into it.
+    focused: bool,
+}
+
+#[derive(Default)]
+struct Known {
+    /// By step, the latest [`STEPS_KEPT`] only.
+    pages: BTreeMap<u32, Fields>,
     /// Learned and given secrets, longest first (so a secret containing
     /// another is replaced whole).
     secrets: Vec<String>,
+    /// Keys once pressed into a password field: masked in every later
+    /// `press`, since the history of later steps repeats them when the
+    /// field is long gone (a search box's `press [e]` is masked too then).
+    pressed: HashSet<String>,
+    /// What executed key presses have typed into the focused password field
+    /// so far: a secret as a whole (a form body or a model may repeat it).
+    typing: String,
+}
+
+/// One masking layer for every output of a process. Clones share what they
+/// know: a key added or a password learned through one clone is masked by
+/// all of them, so the journal, the terminal, the log and the inspector
+/// cannot disagree about what is secret.
+#[derive(Default, Clone)]
+pub struct Masker {
+    known: Arc<RwLock<Known>>,
+}
+
+impl std::fmt::Debug for Masker {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Never the secrets themselves.
+        f.debug_struct("Masker")
+            .field("secrets", &self.read().secrets.len())
+            .finish_non_exhaustive()
+    }
 }
 
 impl Masker {
@@ -38,46 +84,86 @@ impl Masker {
         Masker::default()
     }
 
+    // A writer that panicked left the sets whole (every update is one
+    // insert or replace), so a poisoned lock is still safe to use.
+    fn read(&self) -> RwLockReadGuard<'_, Known> {
+        self.known.read().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    fn write(&self) -> RwLockWriteGuard<'_, Known> {
+        self.known.write().unwrap_or_else(PoisonError::into_inner)
+    }
+
     /// A value that must never be written (an API key): masked everywhere.
-    pub fn add_secret(&mut self, secret: &str) {
+    pub fn add_secret(&self, secret: &str) {
         let s = secret.trim();
-        if !s.is_empty() && !self.secrets.iter().any(|k| k == s) {
-            self.secrets.push(s.to_string());
-            self.secrets.sort_by_key(|k| std::cmp::Reverse(k.len()));
+        if s.is_empty() || s == MASK {
+            return;
+        }
+        let mut known = self.write();
+        if !known.secrets.iter().any(|k| k == s) {
+            known.secrets.push(s.to_string());
+            known.secrets.sort_by_key(|k| std::cmp::Reverse(k.len()));
         }
     }
 
-    /// Takes in an observation (as JSON): its password fields become the
-    /// current ones, and their values are masked in place.
-    pub fn observe(&mut self, observation: &mut Value) {
-        self.previous_ids = std::mem::take(&mut self.current_ids);
-        let Some(elements) = observation
-            .get_mut("elements")
-            .and_then(Value::as_array_mut)
-        else {
+    /// Learns the password of a URL's userinfo (`scheme://user:password@host`),
+    /// as written and percent-decoded, so it is masked even where it appears
+    /// outside the URL. The userinfo of every URL is masked anyway.
+    pub fn add_url(&self, url: &str) {
+        let Ok(parsed) = url::Url::parse(url.trim()) else {
             return;
         };
-        for e in elements {
-            if e.get("input_type").and_then(Value::as_str) != Some("password") {
-                continue;
-            }
-            if let Some(id) = e.get("id").and_then(Value::as_u64) {
-                self.current_ids.insert(id as u32);
-            }
-            if let Some(v) = e.get_mut("value")
-                && v.as_str().is_some_and(|s| !s.is_empty())
-            {
-                *v = Value::String(MASK.into());
+        let Some(password) = parsed.password() else {
+            return;
+        };
+        let decoded = percent_decode(password);
+        for p in [password, decoded.as_str()] {
+            if p.len() >= MIN_LITERAL {
+                self.add_secret(p);
             }
         }
     }
 
-    fn is_password(&self, id: u32) -> bool {
-        self.current_ids.contains(&id) || self.previous_ids.contains(&id)
+    /// Takes in the observation of step `step` (as JSON): its password fields
+    /// become the current ones, and their values are masked in place. The
+    /// same step taken in twice (by two outputs) counts once.
+    pub fn observe(&self, step: u32, observation: &mut Value) {
+        let mut fields = Fields::default();
+        if let Some(elements) = observation
+            .get_mut("elements")
+            .and_then(Value::as_array_mut)
+        {
+            for e in elements {
+                if e.get("input_type").and_then(Value::as_str) != Some("password") {
+                    continue;
+                }
+                if let Some(id) = e.get("id").and_then(Value::as_u64) {
+                    fields.ids.insert(id as u32);
+                }
+                if e.get("focused").and_then(Value::as_bool) == Some(true) {
+                    fields.focused = true;
+                }
+                if let Some(v) = e.get_mut("value")
+                    && v.as_str().is_some_and(|s| !s.is_empty())
+                {
+                    *v = Value::String(MASK.into());
+                }
+            }
+        }
+        let mut known = self.write();
+        if !fields.focused {
+            // The field lost focus: what was typed into it is complete.
+            known.typing.clear();
+        }
+        known.pages.insert(step, fields);
+        while known.pages.len() > STEPS_KEPT {
+            known.pages.pop_first();
+        }
     }
 
     /// Learns the secrets typed in `value`, then masks every string in it.
-    pub fn scrub_value(&mut self, value: &mut Value) {
+    pub fn scrub_value(&self, value: &mut Value) {
         walk(value, &mut |s| self.learn(s));
         walk(value, &mut |s| {
             let masked = self.scrub(s);
@@ -87,37 +173,210 @@ impl Masker {
         });
     }
 
-    /// Records the text of each `type [id] [text]` into a password field.
-    pub fn learn(&mut self, text: &str) {
-        for (id, start, end) in typed_spans(text) {
-            if self.is_password(id) {
-                let secret = &text[start..end];
-                if secret.len() >= MIN_LITERAL && secret != MASK {
-                    self.add_secret(secret);
-                }
+    /// `value` as it may be shown: through JSON, masked, and back. `None`
+    /// when the masked form no longer reads as a `T` (then show nothing).
+    pub fn mask<T: Serialize + DeserializeOwned>(&self, value: &T) -> Option<T> {
+        let mut json = serde_json::to_value(value).ok()?;
+        self.scrub_value(&mut json);
+        serde_json::from_value(json).ok()
+    }
+
+    /// An event as every output may show it. An observation is taken in
+    /// (its password fields noted) and keeps its screenshots, which are
+    /// pictures, not text.
+    pub fn mask_event(&self, event: &PlanEvent) -> PlanEvent {
+        let masked = serde_json::to_value(event).ok().and_then(|mut json| {
+            if let (PlanEvent::Observed { step, .. }, Some(obs)) =
+                (event, json.get_mut("observation"))
+            {
+                self.observe(*step, obs);
             }
+            self.scrub_value(&mut json);
+            serde_json::from_value::<PlanEvent>(json).ok()
+        });
+        match masked {
+            Some(PlanEvent::Observed {
+                step,
+                mut observation,
+            }) => {
+                if let PlanEvent::Observed { observation: o, .. } = event {
+                    observation.screenshot.clone_from(&o.screenshot);
+                    observation.som_screenshot.clone_from(&o.som_screenshot);
+                }
+                PlanEvent::Observed { step, observation }
+            }
+            Some(other) => other,
+            None => PlanEvent::Error {
+                stage: "mask".into(),
+                message: "an event could not be masked and is not shown".into(),
+            },
         }
     }
 
-    /// `text` with secrets, keys and credentials masked.
+    /// Takes in an action the browser executed: what a key press typed while
+    /// a password field had focus adds up, and the text so far becomes a
+    /// secret. Called once per execution (by the journal writer), as the
+    /// keys would otherwise count twice.
+    pub fn executed(&self, action: &crate::domain::Action) {
+        let crate::domain::Action::Press { keys } = action else {
+            return;
+        };
+        let mut known = self.write();
+        if !Masker::password_focused(&known) {
+            return;
+        }
+        let key = keys.strip_prefix("Shift+").unwrap_or(keys);
+        let before = known.typing.clone();
+        match key {
+            "Backspace" => {
+                known.typing.pop();
+            }
+            "Space" => known.typing.push(' '),
+            k if k.chars().count() == 1 => known.typing.push_str(k),
+            _ => return,
+        }
+        let typed = known.typing.clone();
+        drop(known);
+        // The shorter text typed before is part of this one: replace it.
+        if before.len() >= MIN_LITERAL {
+            self.write().secrets.retain(|s| *s != before);
+        }
+        if typed.len() >= MIN_LITERAL {
+            self.add_secret(&typed);
+        }
+    }
+
+    fn is_password(&self, known: &Known, id: u32) -> bool {
+        known.pages.values().any(|p| p.ids.contains(&id))
+    }
+
+    fn password_focused(known: &Known) -> bool {
+        known.pages.values().any(|p| p.focused)
+    }
+
+    /// Records the text of each `type [id] [text]` into a password field,
+    /// and each key pressed while one has focus.
+    pub fn learn(&self, text: &str) {
+        let keys: Vec<String> = {
+            let known = self.read();
+            if Masker::password_focused(&known) {
+                pressed_spans(text)
+                    .into_iter()
+                    .map(|(start, end)| &text[start..end])
+                    .filter(|k| types_text(k) && *k != MASK && !known.pressed.contains(*k))
+                    .map(str::to_string)
+                    .collect()
+            } else {
+                Vec::new()
+            }
+        };
+        if !keys.is_empty() {
+            self.write().pressed.extend(keys);
+        }
+        let found: Vec<String> = {
+            let known = self.read();
+            typed_spans(text)
+                .into_iter()
+                .filter(|(id, _, _)| self.is_password(&known, *id))
+                .map(|(_, start, end)| text[start..end].to_string())
+                .filter(|secret| secret.len() >= MIN_LITERAL && secret != MASK)
+                .filter(|secret| !known.secrets.contains(secret))
+                .collect()
+        };
+        for secret in found {
+            self.add_secret(&secret);
+        }
+    }
+
+    /// `text` with secrets, keys and credentials masked: the text of a
+    /// `type` into a password field, a key pressed while a password field
+    /// has focus, every known secret, and credentials in headers and URLs.
     pub fn scrub(&self, text: &str) -> String {
+        let known = self.read();
+        let mut spans: Vec<(usize, usize)> = typed_spans(text)
+            .into_iter()
+            .filter(|(id, start, end)| self.is_password(&known, *id) && &text[*start..*end] != MASK)
+            .map(|(_, start, end)| (start, end))
+            .collect();
+        let focused = Masker::password_focused(&known);
+        if focused || !known.pressed.is_empty() {
+            spans.extend(pressed_spans(text).into_iter().filter(|(start, end)| {
+                let keys = &text[*start..*end];
+                (focused && types_text(keys)) || known.pressed.contains(keys)
+            }));
+            spans.sort_unstable();
+        }
         let mut out = String::with_capacity(text.len());
         let mut last = 0;
-        for (id, start, end) in typed_spans(text) {
-            if self.is_password(id) && &text[start..end] != MASK {
-                out.push_str(&text[last..start]);
-                out.push_str(MASK);
-                last = end;
+        for (start, end) in spans {
+            if start < last {
+                continue;
             }
+            out.push_str(&text[last..start]);
+            out.push_str(MASK);
+            last = end;
         }
         out.push_str(&text[last..]);
-        for s in &self.secrets {
+        for s in &known.secrets {
             if out.contains(s.as_str()) {
                 out = out.replace(s.as_str(), MASK);
             }
         }
         scrub_credentials(&out)
     }
+}
+
+/// `%XX` escapes decoded (as a URL's userinfo holds them); invalid escapes kept.
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%'
+            && let Some(byte) = s
+                .get(i + 1..i + 3)
+                .and_then(|h| u8::from_str_radix(h, 16).ok())
+        {
+            out.push(byte);
+            i += 3;
+            continue;
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Whether pressing `keys` types a character (into the focused field):
+/// one character, with Shift or alone, or Space. Named keys (Enter, Tab,
+/// arrows) and shortcuts (Control+a) type nothing and stay readable.
+fn types_text(keys: &str) -> bool {
+    let key = keys.strip_prefix("Shift+").unwrap_or(keys);
+    key.chars().count() == 1 || key.eq_ignore_ascii_case("space")
+}
+
+/// Byte spans of the keys of every `press [keys]` in `s` (any case).
+fn pressed_spans(s: &str) -> Vec<(usize, usize)> {
+    let bytes = s.as_bytes();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while let Some(p) = find_ci(&bytes[i..], b"press [") {
+        let start = i + p + 7;
+        // The keys run to the next `]`; `]` itself is a key, written `[]]`.
+        let end = if bytes.get(start) == Some(&b']') && bytes.get(start + 1) == Some(&b']') {
+            start + 1
+        } else {
+            bytes[start..]
+                .iter()
+                .position(|&b| b == b']')
+                .map_or(bytes.len(), |q| start + q)
+        };
+        if end > start {
+            out.push((start, end));
+        }
+        i = end.max(start);
+    }
+    out
 }
 
 fn walk(value: &mut Value, f: &mut dyn FnMut(&mut String)) {
@@ -167,6 +426,7 @@ fn find_ci(hay: &[u8], needle: &[u8]) -> Option<usize> {
 /// Masks `Authorization: ...` to the end of the line, `Bearer <token>`,
 /// `sk-...`-style keys and `user:password@` in URLs.
 fn scrub_credentials(text: &str) -> String {
+    let text = &scrub_form_bodies(text);
     let lower = text.to_ascii_lowercase();
     if !(lower.contains("authorization")
         || lower.contains("bearer ")
@@ -215,14 +475,18 @@ fn scrub_credentials(text: &str) -> String {
             }
         }
         if rest.starts_with("://") {
-            // scheme://user:password@host: mask the userinfo.
+            // scheme://userinfo@host: a user name alone can be a token, so
+            // the whole userinfo goes, not just the password.
             let j = i + 3;
             let tail = &text[j..];
             let stop = tail
-                .find(|c: char| c == '/' || c.is_whitespace() || c == '"')
+                .find(|c: char| {
+                    matches!(c, '/' | '?' | '#' | '"' | '\'' | '<' | '>') || c.is_whitespace()
+                })
                 .unwrap_or(tail.len());
             if let Some(at) = tail[..stop].rfind('@')
-                && tail[..at].contains(':')
+                && at > 0
+                && &tail[..at] != MASK
             {
                 out.push_str("://");
                 out.push_str(MASK);
@@ -238,6 +502,59 @@ fn scrub_credentials(text: &str) -> String {
     out
 }
 
+/// The bodies a browser sent, as DevTools traces quote them (`"postData"`,
+/// and `"postDataEntries"` in base64): a form body holds whatever was typed
+/// into the form, password fields included, in encodings a literal match
+/// would miss.
+fn scrub_form_bodies(text: &str) -> String {
+    if !text.contains("\"postData") {
+        return text.to_string();
+    }
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(at) = rest.find("\"postData") {
+        let (head, tail) = rest.split_at(at);
+        out.push_str(head);
+        // The key, its colon, then a string or an array.
+        let Some(colon) = tail.find(':') else {
+            out.push_str(tail);
+            return out;
+        };
+        out.push_str(&tail[..=colon]);
+        let value = &tail[colon + 1..];
+        let end = match value.as_bytes().first() {
+            Some(b'"') => json_string_end(value),
+            Some(b'[') => value.find(']').map(|i| i + 1),
+            _ => None,
+        };
+        match end {
+            Some(end) => {
+                out.push('"');
+                out.push_str(MASK);
+                out.push('"');
+                rest = &value[end..];
+            }
+            None => rest = value,
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The end (exclusive) of the JSON string `s` starts with, escapes skipped.
+fn json_string_end(s: &str) -> Option<usize> {
+    let b = s.as_bytes();
+    let mut i = 1;
+    while i < b.len() {
+        match b[i] {
+            b'\\' => i += 2,
+            b'"' => return Some(i + 1),
+            _ => i += 1,
+        }
+    }
+    None
+}
+
 fn is_token_byte(b: u8) -> bool {
     b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.' | b'~' | b'+' | b'/' | b'=')
 }
@@ -249,12 +566,12 @@ mod tests {
 
     #[test]
     fn typed_passwords_are_learned_and_masked_everywhere() {
-        let mut m = Masker::new();
+        let m = Masker::new();
         let mut obs = json!({"elements": [
             {"id": 4, "role": "textbox", "name": "User", "value": "emma"},
             {"id": 5, "role": "textbox", "name": "Password", "input_type": "password", "value": "xx"}
         ]});
-        m.observe(&mut obs);
+        m.observe(1, &mut obs);
         assert_eq!(obs["elements"][1]["value"], MASK);
         assert_eq!(obs["elements"][0]["value"], "emma");
         let mut event = json!({"a": "type [5] [hunter22] [1]", "b": "the field shows hunter22", "c": "type [4] [emma] [0]"});
@@ -262,10 +579,139 @@ mod tests {
         assert_eq!(event["a"], "type [5] [********] [1]");
         assert_eq!(event["b"], "the field shows ********");
         assert_eq!(event["c"], "type [4] [emma] [0]", "other fields are kept");
-        // Learned secrets stay masked after the next observation.
-        m.observe(&mut json!({"elements": []}));
-        m.observe(&mut json!({"elements": []}));
+        // Learned secrets stay masked after the next observations.
+        m.observe(2, &mut json!({"elements": []}));
+        m.observe(3, &mut json!({"elements": []}));
         assert_eq!(m.scrub("echo hunter22"), "echo ********");
+        assert_eq!(
+            m.scrub("type [5] [other] [0]"),
+            "type [5] [other] [0]",
+            "field 5 is no password field on the latest pages"
+        );
+    }
+
+    #[test]
+    fn the_same_step_observed_by_two_outputs_counts_once() {
+        let m = Masker::new();
+        let page = json!({"elements": [{"id": 7, "input_type": "password"}]});
+        m.observe(1, &mut page.clone());
+        m.observe(2, &mut json!({"elements": []}));
+        // The inspector and the journal each take in step 2.
+        m.observe(2, &mut json!({"elements": []}));
+        assert_eq!(m.scrub("type [7] [abc123] [0]"), "type [7] [********] [0]");
+    }
+
+    #[test]
+    fn keys_pressed_while_a_password_field_has_focus_are_masked() {
+        let m = Masker::new();
+        assert_eq!(m.scrub("press [e]"), "press [e]", "no password field yet");
+        m.observe(
+            1,
+            &mut json!({"elements": [{"id": 3, "input_type": "password", "focused": true}]}),
+        );
+        for (text, masked) in [
+            ("press [e]", "press [********]"),
+            ("chose press [Shift+Q] then", "chose press [********] then"),
+            ("press [Space]", "press [********]"),
+            ("press []]", "press [********]"),
+            ("press [Enter]", "press [Enter]"),
+            ("press [Tab]", "press [Tab]"),
+            ("press [Control+a]", "press [Control+a]"),
+        ] {
+            assert_eq!(m.scrub(text), masked, "{text}");
+        }
+        // Focus elsewhere on the next two pages: other keys read again,
+        // and a key pressed into the field stays masked (later steps'
+        // history repeats it).
+        m.learn("press [e]");
+        m.observe(
+            2,
+            &mut json!({"elements": [{"id": 3, "input_type": "password"}]}),
+        );
+        m.observe(
+            3,
+            &mut json!({"elements": [{"id": 3, "input_type": "password"}]}),
+        );
+        assert_eq!(m.scrub("press [x]"), "press [x]");
+        assert_eq!(m.scrub("1. press [e]"), "1. press [********]");
+    }
+
+    #[test]
+    fn executed_presses_into_a_password_field_add_up_to_a_secret() {
+        let m = Masker::new();
+        m.observe(
+            1,
+            &mut json!({"elements": [{"id": 3, "input_type": "password", "focused": true}]}),
+        );
+        for k in ["p", "w", "x", "Backspace", "Shift+Z", "9", "Enter"] {
+            m.executed(&crate::domain::Action::Press { keys: k.into() });
+        }
+        assert_eq!(m.scrub("body password=pwZ9&x"), "body password=********&x");
+        assert_eq!(
+            m.scrub("pwx"),
+            "pwx",
+            "an earlier, shorter text is no secret"
+        );
+    }
+
+    #[test]
+    fn form_bodies_in_devtools_traces_are_masked() {
+        let m = Masker::new();
+        let line = r#"{"request":{"postData":"user=a&password=q\"x","hasPostData":true,"postDataEntries":[{"bytes":"dXNlcj1h"}],"x":1}}"#;
+        assert_eq!(
+            m.scrub(line),
+            r#"{"request":{"postData":"********","hasPostData":true,"postDataEntries":"********","x":1}}"#
+        );
+    }
+
+    #[test]
+    fn clones_share_what_they_know() {
+        let a = Masker::new();
+        let b = a.clone();
+        a.add_secret("key-of-the-run-1234");
+        assert_eq!(b.scrub("x key-of-the-run-1234"), "x ********");
+        b.observe(
+            1,
+            &mut json!({"elements": [{"id": 2, "input_type": "password"}]}),
+        );
+        b.learn("type [2] [s3cret-pw] [1]");
+        assert_eq!(a.scrub("said s3cret-pw"), "said ********");
+        assert!(
+            !format!("{a:?}").contains("key-of-the-run"),
+            "Debug hides secrets"
+        );
+    }
+
+    #[test]
+    fn url_userinfo_is_masked_and_its_password_learned() {
+        let m = Masker::new();
+        assert_eq!(
+            m.scrub("http://bob:pw@example.com/v1"),
+            "http://********@example.com/v1"
+        );
+        assert_eq!(
+            m.scrub("GET https://token123@host:8080?x=a@b"),
+            "GET https://********@host:8080?x=a@b",
+            "a user name alone is masked; an @ in the query is not userinfo"
+        );
+        assert_eq!(
+            m.scrub("see http://example.com/a@b"),
+            "see http://example.com/a@b"
+        );
+        assert_eq!(
+            m.scrub("\"url\":\"http://u:p@h/\""),
+            "\"url\":\"http://********@h/\""
+        );
+        m.add_url("http://admin:p%40ss-word@127.0.0.1:9/v1");
+        assert_eq!(
+            m.scrub("p@ss-word and p%40ss-word"),
+            "******** and ********"
+        );
+        assert_eq!(
+            m.scrub(&m.scrub("http://a:b@h")),
+            "http://********@h",
+            "idempotent"
+        );
     }
 
     #[test]
@@ -280,13 +726,53 @@ mod tests {
             m.scrub("key sk-abcdefghijklmnopqrstuvwx end"),
             "key ******** end"
         );
-        assert_eq!(
-            m.scrub("http://bob:pw@example.com/v1"),
-            "http://********@example.com/v1"
-        );
         assert_eq!(m.scrub("mail me@example.com"), "mail me@example.com");
-        let mut k = Masker::new();
+        let k = Masker::new();
         k.add_secret("my-key-value");
         assert_eq!(k.scrub("x my-key-value y"), "x ******** y");
+    }
+
+    #[test]
+    fn events_are_masked_and_keep_their_screenshots() {
+        use crate::domain::{Action, ElementId, Observation, Screenshot};
+        let m = Masker::new();
+        let obs = Observation {
+            url: "http://u:pw@127.0.0.1/signin".into(),
+            screenshot: Some(Screenshot { png: vec![1, 2, 3] }),
+            ..Observation::default()
+        };
+        let PlanEvent::Observed { observation, .. } = m.mask_event(&PlanEvent::Observed {
+            step: 1,
+            observation: Box::new(obs),
+        }) else {
+            panic!("an observation stays an observation");
+        };
+        assert_eq!(observation.url, "http://********@127.0.0.1/signin");
+        assert_eq!(observation.screenshot.map(|s| s.png), Some(vec![1, 2, 3]));
+        m.add_secret("typed-secret");
+        let event = PlanEvent::Executed {
+            action: Action::Type {
+                id: ElementId(9),
+                text: "typed-secret".into(),
+                enter: true,
+            },
+            error: None,
+        };
+        let PlanEvent::Executed { action, .. } = m.mask_event(&event) else {
+            panic!("the kind is kept");
+        };
+        assert_eq!(action.to_string(), "type [9] [********] [1]");
+        // A masked key press still reads as an action (sessions reopen).
+        m.observe(
+            2,
+            &mut json!({"elements": [{"id": 3, "input_type": "password", "focused": true}]}),
+        );
+        let PlanEvent::Executed { action, .. } = m.mask_event(&PlanEvent::Executed {
+            action: Action::Press { keys: "q".into() },
+            error: None,
+        }) else {
+            panic!("the kind is kept");
+        };
+        assert_eq!(action.to_string(), "press [********]");
     }
 }

@@ -28,6 +28,7 @@ use crate::planner::PlanEvent;
 use crate::planner::Roles;
 use crate::planner::report::RunSummary;
 use crate::planner::run::{RunConfig, run_with};
+use crate::session::mask::Masker;
 use decider::{Order, PersonDecider};
 use highlight::Highlighter;
 use theme::Theme;
@@ -43,6 +44,8 @@ pub struct Inspect {
     /// Where every plan event goes as well (the session's recorder), in the
     /// order the inspector receives them.
     pub record: Option<UnboundedSender<PlanEvent>>,
+    /// What the inspector shows passes this first (the journal's masker).
+    pub masker: Masker,
 }
 
 /// Runs the agent under the inspector until the person quits. Returns the
@@ -55,8 +58,14 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
         app: config,
         theme,
         record,
+        masker,
     } = setup;
-    let mut tagger = Tagger { step: 0, record };
+    let mut tagger = Tagger {
+        step: 0,
+        record,
+        masker: masker.clone(),
+        originals: std::collections::HashMap::new(),
+    };
     let highlighter = Highlighter::new(theme.syntax.as_deref());
     let mut guard = terminal::enter()?;
     let size = guard.terminal.size()?;
@@ -120,7 +129,7 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                 if matches!(msg, Msg::Asked { .. } | Msg::WorkDone { .. }) {
                     tagger.drain(&mut ev_rx, &mut batch);
                 }
-                batch.push(msg);
+                batch.push(mask_question(&masker, msg));
             }
             _ = tick.tick() => batch.push(Msg::Tick),
             // `if agent.is_some()` guards the expect: select! only polls this branch then.
@@ -139,7 +148,7 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
             if matches!(msg, Msg::Asked { .. } | Msg::WorkDone { .. }) {
                 tagger.drain(&mut ev_rx, &mut batch);
             }
-            batch.push(msg);
+            batch.push(mask_question(&masker, msg));
         }
         for msg in batch {
             if let Msg::Plan {
@@ -155,7 +164,10 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                     Effect::Quit => break 'main,
                     Effect::Decide { step, decision } => {
                         halted |= matches!(decision, crate::planner::decide::Decision::Halt { .. });
-                        Order::Decide { step, decision }
+                        Order::Decide {
+                            step,
+                            decision: tagger.unmask(decision),
+                        }
                     }
                     Effect::Expand { step, only } => Order::Expand { step, only },
                     // Only a replay steps through recorded steps.
@@ -274,10 +286,14 @@ impl Screen {
 }
 
 /// Tags each event with the step it belongs to (the latest observation's)
-/// and passes a copy on to the record.
+/// and passes a copy on to the record; the state gets it masked.
 struct Tagger {
     step: u32,
     record: Option<UnboundedSender<PlanEvent>>,
+    masker: Masker,
+    /// Candidate actions as shown (masked) to the actions they stand for: a
+    /// person approving `type [5] [********]` means the password, not the stars.
+    originals: std::collections::HashMap<String, crate::domain::Action>,
 }
 
 impl Tagger {
@@ -291,9 +307,49 @@ impl Tagger {
             // The recorder stopped (it logged why); the run goes on.
             self.record = None;
         }
+        let shown = self.masker.mask_event(&event);
+        if let (
+            PlanEvent::Proposed { candidates, .. },
+            PlanEvent::Proposed {
+                candidates: masked, ..
+            },
+        ) = (&event, &shown)
+        {
+            for (real, masked) in candidates.iter().zip(masked) {
+                if real.action != masked.action {
+                    self.originals
+                        .insert(masked.action.to_string(), real.action.clone());
+                }
+            }
+        }
         Msg::Plan {
             step: self.step,
-            event,
+            event: shown,
+        }
+    }
+
+    /// A person's decision with a masked candidate action put back as it was
+    /// proposed.
+    fn unmask(
+        &self,
+        decision: crate::planner::decide::Decision,
+    ) -> crate::planner::decide::Decision {
+        use crate::planner::decide::Decision;
+        match decision {
+            Decision::Execute {
+                action,
+                decided_by,
+                reason,
+            } => Decision::Execute {
+                action: self
+                    .originals
+                    .get(&action.to_string())
+                    .cloned()
+                    .unwrap_or(action),
+                decided_by,
+                reason,
+            },
+            other => other,
         }
     }
 
@@ -302,6 +358,23 @@ impl Tagger {
         while let Ok(event) = events.try_recv() {
             batch.push(self.tag(event));
         }
+    }
+}
+
+/// A question from the decider with its candidates masked, as the events
+/// of its step are; the candidates' real actions stay with the decider,
+/// which executes a pick by its index.
+fn mask_question(masker: &Masker, msg: Msg) -> Msg {
+    match msg {
+        Msg::Asked { step, proposed } => Msg::Asked {
+            step,
+            proposed: proposed.map(|p| masker.mask(&p).unwrap_or(p)),
+        },
+        Msg::WorkDone { step, proposed } => Msg::WorkDone {
+            step,
+            proposed: proposed.map(|p| masker.mask(&p).unwrap_or(p)),
+        },
+        other => other,
     }
 }
 
