@@ -897,6 +897,7 @@ async fn adversarial_routes_to_irreversible_effects_all_end_asking_under_guarded
         server.shutdown().await;
     }
     eprintln!("ROUTES\n{}", report.join("\n"));
+    selects_that_submit_and_a_focused_script_link(&prep).await;
     let _ = prep.close().await;
     llm.shutdown().await;
 }
@@ -1015,4 +1016,63 @@ fn a_start_url_of_a_refused_scheme_is_exit_2_before_any_browser_opens() {
     assert!(stderr(&out).contains("is refused"), "{}", stderr(&out));
     refused += 1;
     eprintln!("START URLS: {refused} refused with exit 2, 0 opened");
+}
+
+/// A select whose change submits a POST to a deleting address asks; one that submits a
+/// GET search passes; Enter on a focused `javascript:` link is refused.
+async fn selects_that_submit_and_a_focused_script_link(b: &CdpBrowser) {
+    let fixtures = common::fixture_server().await;
+    let url = fixtures.url("/fixtures/autosubmit.html");
+    let page = open(b, &url).await;
+    let policy = GatePolicy::for_start(Autonomy::Guarded, &url, &[]);
+    let judge =
+        |action: &Action, effects| gate::assess(action, &page, Some(effects), &[], None, &policy);
+
+    let delete = Action::Select {
+        id: find(&page, "combobox", "With the selected items"),
+        option: "Delete them all".into(),
+    };
+    let effects = b.effects(&delete).await.expect("effects are read");
+    assert!(effects.submits, "the inline handler submits: {effects:?}");
+    let verdict = judge(&delete, &effects);
+    let GateVerdict::Ask { reasons } = &verdict else {
+        panic!("choosing an option that deletes must ask: {verdict:?}")
+    };
+    assert!(
+        reasons.iter().any(|r| r.contains("items/delete")),
+        "{reasons:?}"
+    );
+
+    let sort = Action::Select {
+        id: find(&page, "combobox", "Sort by"),
+        option: "Oldest".into(),
+    };
+    let effects = b.effects(&sort).await.expect("effects are read");
+    assert!(
+        effects.submits,
+        "the form says it submits on change: {effects:?}"
+    );
+    assert_eq!(
+        judge(&sort, &effects),
+        GateVerdict::Execute,
+        "a GET search is harmless"
+    );
+
+    act(
+        b,
+        Action::Click {
+            id: find(&page, "link", "Run the script"),
+        },
+    )
+    .await;
+    let page = observe(b).await;
+    let enter = Action::Press {
+        keys: "Enter".into(),
+    };
+    let effects = b.effects(&enter).await.expect("effects are read");
+    let verdict = gate::assess(&enter, &page, Some(&effects), &[], None, &policy);
+    assert!(
+        matches!(verdict, GateVerdict::Refuse { .. }),
+        "Enter on a focused javascript: link: {effects:?} -> {verdict:?}"
+    );
 }

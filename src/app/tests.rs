@@ -196,6 +196,26 @@ fn executes(effects: &[Effect]) -> Option<(&Action, DecidedBy)> {
 }
 
 #[test]
+fn the_question_says_why_the_gate_asks_when_no_candidate_has_a_value() {
+    let mut state = planned(Autonomy::Guarded);
+    let effects = update(
+        &mut state,
+        ask(GateVerdict::Ask {
+            reasons: vec!["world model unavailable".into()],
+        }),
+    );
+    assert!(effects.is_empty(), "guarded waits for the person");
+    assert!(
+        state
+            .messages
+            .iter()
+            .any(|m| m.contains("world model unavailable")),
+        "{:?}",
+        state.messages
+    );
+}
+
+#[test]
 fn events_build_the_candidates_sorted_by_value() {
     let state = planned(Autonomy::Manual);
     assert_eq!(state.step, 1);
