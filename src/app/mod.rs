@@ -410,7 +410,7 @@ fn run_command(state: &mut State, command: Command) -> Vec<Effect> {
             let filter = state.ui.filter.clone();
             open_editor(state, EditPurpose::Filter, &filter);
         }
-        Command::ToggleScreenshot => state.ui.screenshot = !state.ui.screenshot,
+        Command::ToggleScreenshot => state.cycle_screenshot(),
         Command::ShowTrajectories => show(state, DetailTab::Trajectories),
         Command::ShowCalls => show(state, DetailTab::Calls),
         Command::ShowComparison => show(state, DetailTab::Comparison),

@@ -136,6 +136,7 @@ impl Book {
             ui.focus = p.ui.focus;
             ui.detail = p.ui.detail;
             ui.screenshot = p.ui.screenshot;
+            ui.marks = p.ui.marks;
             if matches!(p.ui.overlay, Some(Overlay::Help)) {
                 ui.overlay = Some(Overlay::Help);
             }

@@ -7,7 +7,7 @@ use ratatui_textarea::TextArea;
 
 use super::keymap::Keymap;
 use super::picture::{self, Picture};
-use crate::domain::{Candidate, DecidedBy, Observation, Trajectory, TrajectoryState};
+use crate::domain::{Candidate, DecidedBy, Observation, Screenshot, Trajectory, TrajectoryState};
 use crate::planner::decide::Proposed;
 use crate::planner::gate::{self, Autonomy, GatePolicy};
 use crate::planner::report::{Comparison, LlmTotals, RunSummary};
@@ -124,6 +124,8 @@ pub struct Ui {
     /// Index into `State::calls`.
     pub call: usize,
     pub screenshot: bool,
+    /// The pane shows the Set-of-Mark screenshot (boxes and ids drawn).
+    pub marks: bool,
     pub overlay: Option<Overlay>,
     /// The spinner frame: advanced by ticks while calls run, so a frame
     /// never depends on the clock.
@@ -206,6 +208,7 @@ impl State {
                 detail_scroll: 0,
                 call: 0,
                 screenshot: false,
+                marks: false,
                 overlay: None,
                 tick: 0,
             },
@@ -485,15 +488,59 @@ impl State {
         c.trajectories.get_mut(t)
     }
 
+    /// `v`: hidden, then the plain screenshot, then the Set-of-Mark one (when
+    /// the step has one), then hidden again.
+    pub fn cycle_screenshot(&mut self) {
+        let has_marks = self
+            .observation
+            .as_ref()
+            .is_some_and(|o| o.som_screenshot.is_some());
+        (self.ui.screenshot, self.ui.marks) = match (self.ui.screenshot, self.ui.marks) {
+            (false, _) => (true, false),
+            (true, false) if has_marks => (true, true),
+            (true, _) => (false, false),
+        };
+        self.refresh_picture();
+    }
+
+    /// The screenshot the pane shows: the marked one when asked for and
+    /// recorded, else the plain one.
+    pub fn shown_screenshot(&self) -> Option<&Screenshot> {
+        let o = self.observation.as_ref()?;
+        let marked = o.som_screenshot.as_ref().filter(|_| self.ui.marks);
+        marked.or(o.screenshot.as_ref())
+    }
+
+    /// Whether the pane shows the Set-of-Mark screenshot right now.
+    pub fn shows_marks(&self) -> bool {
+        self.ui.marks
+            && self
+                .observation
+                .as_ref()
+                .is_some_and(|o| o.som_screenshot.is_some())
+    }
+
+    /// Replay: the step's Set-of-Mark screenshot, read from the session
+    /// (the journal keeps it beside the plain one).
+    pub fn put_marked(&mut self, shot: Option<Screenshot>) {
+        if let (Some(shot), Some(obs)) = (shot, self.observation.as_mut()) {
+            Arc::make_mut(obs).som_screenshot = Some(shot);
+            self.refresh_picture();
+        }
+    }
+
+    fn refresh_picture(&mut self) {
+        self.picture = self
+            .shown_screenshot()
+            .and_then(|s| picture::decode(&s.png))
+            .map(Arc::new);
+    }
+
     fn observed(&mut self, step: u32, observation: Box<Observation>) {
         self.step = step;
         self.phase = Phase::Planning;
-        self.picture = observation
-            .screenshot
-            .as_ref()
-            .and_then(|s| picture::decode(&s.png))
-            .map(Arc::new);
         self.observation = Some(Arc::from(observation));
+        self.refresh_picture();
         self.candidates.clear();
         self.risks.clear();
         self.chosen = None;

@@ -678,3 +678,69 @@ fn a_long_replay_shows_the_same_state_from_a_checkpoint_as_from_the_start() {
         assert!(got.picture.is_some(), "step {step} gets its screenshot");
     }
 }
+
+#[test]
+fn v_cycles_the_pane_through_plain_marked_and_hidden() {
+    let mut state = State::new(config(Autonomy::Manual));
+    let mut obs = observation();
+    obs.screenshot = Some(crate::domain::Screenshot {
+        png: picture::solid_png(8, 8, [10, 20, 30]),
+    });
+    obs.som_screenshot = Some(crate::domain::Screenshot {
+        png: picture::solid_png(8, 8, [200, 0, 0]),
+    });
+    let event = PlanEvent::Observed {
+        step: 1,
+        observation: Box::new(obs),
+    };
+    update(&mut state, Msg::Plan { step: 1, event });
+    let colour = |s: &State| s.picture.as_ref().map(|p| p.pixel(0, 0));
+    update(&mut state, key('v'));
+    assert!(state.ui.screenshot && !state.shows_marks());
+    assert_eq!(colour(&state), Some([10, 20, 30]));
+    update(&mut state, key('v'));
+    assert!(state.ui.screenshot && state.shows_marks());
+    assert_eq!(colour(&state), Some([200, 0, 0]), "the marked picture");
+    update(&mut state, key('v'));
+    assert!(!state.ui.screenshot);
+
+    // A step without a marked screenshot toggles plain and hidden only.
+    let mut plain = State::new(config(Autonomy::Manual));
+    let event = PlanEvent::Observed {
+        step: 1,
+        observation: Box::new(observation()),
+    };
+    update(&mut plain, Msg::Plan { step: 1, event });
+    update(&mut plain, key('v'));
+    update(&mut plain, key('v'));
+    assert!(!plain.ui.screenshot && !plain.shows_marks());
+}
+
+#[test]
+fn a_replayed_step_shows_its_marked_screenshot_when_the_session_has_one() {
+    let mut book = three_step_book();
+    let mut state = book.state_at(
+        config(Autonomy::Manual),
+        1,
+        Some(crate::domain::Screenshot {
+            png: picture::solid_png(8, 8, [10, 20, 30]),
+        }),
+        None,
+    );
+    state.put_marked(Some(crate::domain::Screenshot {
+        png: picture::solid_png(8, 8, [0, 0, 200]),
+    }));
+    update(&mut state, key('v'));
+    update(&mut state, key('v'));
+    assert!(state.shows_marks());
+    // The next step keeps showing the marks, from its own marked file.
+    let mut next = book.state_at(config(Autonomy::Manual), 2, None, Some(&state));
+    next.put_marked(Some(crate::domain::Screenshot {
+        png: picture::solid_png(8, 8, [0, 200, 0]),
+    }));
+    assert!(next.shows_marks());
+    assert_eq!(
+        next.picture.as_ref().map(|p| p.pixel(0, 0)),
+        Some([0, 200, 0])
+    );
+}

@@ -268,11 +268,7 @@ impl Screen {
             }),
             Some(_) => None,
         };
-        let png = state
-            .observation
-            .as_ref()
-            .and_then(|o| o.screenshot.as_ref())
-            .map(|s| s.png.as_slice());
+        let png = state.shown_screenshot().map(|s| s.png.as_slice());
         self.layer
             .sync(self.protocol, &mut std::io::stdout(), area, png, redrawn)
     }

@@ -23,6 +23,8 @@ pub struct Replay {
     pub app: app::Config,
     pub theme: Theme,
     pub shots: ShotLoader,
+    /// The same for the Set-of-Mark screenshots, where the run had them.
+    pub marked: ShotLoader,
     /// The step to open on (default: the first).
     pub start: Option<u32>,
 }
@@ -34,6 +36,7 @@ pub async fn replay(setup: Replay) -> std::io::Result<()> {
         app: config,
         theme,
         shots,
+        marked,
         start,
     } = setup;
     let highlighter = Highlighter::new(theme.syntax.as_deref());
@@ -51,6 +54,7 @@ pub async fn replay(setup: Replay) -> std::io::Result<()> {
 
     let first = book.nearest(start.unwrap_or(1));
     let mut state = book.state_at(config.clone(), first, shots(first), None);
+    state.put_marked(marked(first));
     app::update(
         &mut state,
         Msg::Resize {
@@ -74,6 +78,7 @@ pub async fn replay(setup: Replay) -> std::io::Result<()> {
                     Effect::Quit => break 'main,
                     Effect::ShowStep { step } => {
                         state = book.state_at(config.clone(), step, shots(step), Some(&state));
+                        state.put_marked(marked(step));
                     }
                     // Read-only: the state machine asks for nothing else here.
                     other => tracing::debug!(?other, "replay ignores an effect"),

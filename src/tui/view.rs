@@ -84,7 +84,12 @@ fn header(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
 }
 
 fn screenshot(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
-    let block = pane_block(Line::raw(" Screenshot "), false, look);
+    let title = if state.shows_marks() {
+        " Screenshot · Set-of-Mark "
+    } else {
+        " Screenshot "
+    };
+    let block = pane_block(Line::raw(title), false, look);
     let inner = block.inner(area);
     frame.render_widget(block, area);
     let note = match (&state.picture, look.theme.is_plain()) {
