@@ -373,3 +373,101 @@ async fn set_of_mark_screenshots_differ_where_elements_are_and_label_each_id_in_
         in_view.len()
     );
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn run_som_plans_on_marked_screenshots_and_the_session_keeps_them() {
+    let server = ScriptedServer::start(
+        Script::new()
+            .rule(Rule::role("policy").reply([
+                "The marks show the search box. In summary, the next action I will perform is ```scroll [down]```",
+            ]))
+            .rule(Rule::role("refiner").reply(["Selected actions: 0"]))
+            .rule(Rule::role("world_model").reply(["State changes: the page moves down"]))
+            .rule(Rule::role("reward").reply([
+                "Thoughts: fine\nStatus: \"failure\"\nOn the right track to success: \"yes\"",
+            ])),
+    )
+    .await
+    .expect("server");
+    let tmp = tempfile::tempdir().expect("a temp dir");
+    let models = tmp.path().join("models.toml");
+    std::fs::write(
+        &models,
+        format!(
+            "[default]\nprovider = \"openai\"\nbase_url = \"{}\"\nmodel = \"scripted\"\nmax_retries = 0\n[reward]\nvision = false\n",
+            server.base_url()
+        ),
+    )
+    .expect("models.toml");
+    let sessions = tmp.path().join("sessions");
+    let out = tokio::task::spawn_blocking(move || {
+        common::dreamscope()
+            .args([
+                "run",
+                "--site",
+                "shop",
+                "--no-tui",
+                "--som",
+                "--autonomy",
+                "auto",
+                "--max-steps",
+                "1",
+                "--candidates",
+                "1",
+                "--sims",
+                "1",
+                "--samples",
+                "1",
+                "--task",
+                "Find the page of the Voltra Portable Charger",
+                "--models",
+            ])
+            .arg(&models)
+            .arg("--session-dir")
+            .arg(&sessions)
+            .output()
+            .expect("dreamscope runs")
+    })
+    .await
+    .expect("joined");
+    let err = common::stderr(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let summary: serde_json::Value =
+        serde_json::from_str(stdout.lines().last().unwrap_or_default()).unwrap_or_default();
+    assert_eq!(summary["status"], "max_steps", "{summary}\n{err}");
+
+    // The roles with vision saw the marked picture and its explanation; the
+    // text-only reward saw neither.
+    let requests = server.requests();
+    for r in &requests {
+        let role = r.role.as_deref().unwrap_or_default();
+        if role == "reward" {
+            assert_eq!(r.images, 0, "{role}");
+            assert!(r.text.contains("TEXT ONLY"), "{role}");
+        } else {
+            assert_eq!(r.images, 1, "{role}");
+            assert!(r.text.contains("Set-of-Mark"), "{role}: {}", r.text);
+        }
+    }
+    assert!(requests.iter().any(|r| r.role.as_deref() == Some("reward")));
+
+    // The session keeps the marked screenshot beside the plain one, and the
+    // picture sent is the marked one.
+    let dir = summary["session"].as_str().expect("a session");
+    let session = dreamscope::session::Session::open(std::path::Path::new(dir))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let step = session.steps().next().expect("a step");
+    let plain = std::fs::read(step.shot().expect("plain shot")).expect("read");
+    let marked_path = step.som_shot().expect("marked shot");
+    assert!(marked_path.to_string_lossy().ends_with(".som.png"));
+    let marked = std::fs::read(marked_path).expect("read");
+    assert_ne!(plain, marked);
+    let policy = requests
+        .iter()
+        .find(|r| r.role.as_deref() == Some("policy"))
+        .expect("a policy request");
+    let url = policy.body["messages"][0]["content"][1]["image_url"]["url"]
+        .as_str()
+        .unwrap_or_default();
+    assert_eq!(url, dreamscope_data_url(&marked));
+}
