@@ -148,6 +148,7 @@ fn plan_roles(server: &ScriptedServer) -> Roles {
         world_model: Arc::new(LlmWorldModel(role.clone())),
         reward: Arc::new(LlmReward(role)),
         describe: RoleNames::default(),
+        som: false,
     }
 }
 
@@ -889,6 +890,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
             },
             comparison: Some(comparison),
             llm: LlmTotals::default(),
+            llm_by_role: Default::default(),
         };
         rec.record(&PlanEvent::StepEnded {
             report: Box::new(report),
