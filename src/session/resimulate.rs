@@ -51,9 +51,15 @@ pub async fn resimulate(
             .shot()
             .and_then(|p| session.read_shot(p).ok())
             .map(|png| Png(Arc::new(png)));
+        // A role that plans on marks gets them again where the run kept them.
+        let mut observation = obs.clone();
+        observation.som_screenshot = view
+            .som_shot()
+            .and_then(|p| session.read_shot(p).ok())
+            .map(|png| crate::domain::Screenshot { png });
         let ctx = StepContext {
             task: task.clone(),
-            observation: Arc::new(obs.clone()),
+            observation: Arc::new(observation),
             screenshot,
             history: view.history(),
         };
