@@ -38,7 +38,8 @@ use dreamscope::session::intrinsic::{EvalSettings, IntrinsicState, evaluate};
 use dreamscope::session::mask::Masker;
 use dreamscope::session::resimulate::resimulate;
 use dreamscope::session::{
-    FORMAT_VERSION, ModelIds, Recorder, Session, SessionMeta, SessionSettings, spawn_recorder,
+    FORMAT_VERSION, ModelIds, Recorder, Session, SessionMeta, SessionSettings, session_folder_name,
+    spawn_recorder,
 };
 
 const TINY_PNG: &str = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8BQDwAEhQGAhKmMIQAAAABJRU5ErkJggg==";
@@ -950,4 +951,29 @@ fn the_committed_example_session_replays() {
         .map(|f| std::fs::metadata(f).unwrap().len())
         .sum();
     assert!(total < 500_000, "the example stays small: {total} bytes");
+}
+
+/// Two runs that start in the same second get `<name>` and `<name>-2`; the
+/// second still masks the run's key (the retry used to get a fresh masker
+/// that knew no key).
+#[test]
+fn a_session_folder_taken_in_the_same_second_keeps_the_runs_masker() {
+    let tmp = tempfile::tempdir().unwrap();
+    let meta = meta(&format!("Use the key {KEY} here"));
+    // Take the name the next create_in will want (retried if a second
+    // boundary passes in between).
+    let second = (0..5)
+        .find_map(|_| {
+            let name = session_folder_name(std::time::SystemTime::now(), &meta.task);
+            let _ = std::fs::create_dir(tmp.path().join(&name));
+            let masker = Masker::new();
+            masker.add_secret(KEY);
+            let recorder = Recorder::create_in(tmp.path(), &meta, masker).unwrap();
+            let dir = recorder.dir().to_path_buf();
+            (dir.file_name()? == std::ffi::OsStr::new(&format!("{name}-2"))).then_some(dir)
+        })
+        .expect("a folder name taken in the same second");
+    let written = std::fs::read_to_string(second.join("session.json")).unwrap();
+    assert!(!written.contains(KEY), "{written}");
+    assert!(written.contains("Use the key ******** here"), "{written}");
 }

@@ -143,13 +143,16 @@ fn write_outputs(
     markdown: Option<&PathBuf>,
 ) -> anyhow::Result<()> {
     super::output::out_text(&report.table());
+    // The report files are outputs too: task texts, URLs and errors pass the
+    // masker as stdout does.
+    let masker = super::output::masker();
     if let Some(path) = out {
-        std::fs::write(path, serde_json::to_string_pretty(report)?)
+        std::fs::write(path, masker.scrub(&serde_json::to_string_pretty(report)?))
             .with_context(|| format!("cannot write the report to {}", path.display()))?;
         errln!("dreamscope: the JSON report is in {}", path.display());
     }
     if let Some(path) = markdown {
-        std::fs::write(path, report.markdown())
+        std::fs::write(path, masker.scrub(&report.markdown()))
             .with_context(|| format!("cannot write the table to {}", path.display()))?;
         errln!("dreamscope: the Markdown table is in {}", path.display());
     }

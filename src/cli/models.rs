@@ -33,7 +33,11 @@ pub fn load(path: Option<&Path>, offline_flag: bool) -> anyhow::Result<ModelsCon
         }
         None => None,
     };
-    Ok(ModelsConfig::load(file, &env)?)
+    let config = ModelsConfig::load(file, &env)?;
+    // Whatever command loads models, their keys and URL passwords are masked
+    // in its every output from here on.
+    super::replay::masker_for(&config);
+    Ok(config)
 }
 
 struct Builder {

@@ -273,3 +273,62 @@ fn a_replayed_step_shows_where_it_is_in_the_session() {
     let state = book.state_at(crate::app::tests::config(Autonomy::Manual), 2, None, None);
     insta::assert_snapshot!(screen(&state, 120, 40));
 }
+
+/// The inspector shows what the journal writes: a password typed into a
+/// password field is masked in the state, and a person approving the masked
+/// candidate still executes the real action.
+#[test]
+fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
+    use crate::planner::decide::Decision;
+    use crate::session::mask::Masker;
+    let masker = Masker::new();
+    let mut tagger = super::Tagger {
+        step: 0,
+        record: None,
+        masker: masker.clone(),
+        originals: Default::default(),
+    };
+    let observed: PlanEvent = serde_json::from_value(serde_json::json!({
+        "kind": "observed", "step": 1,
+        "observation": {"url": "http://u:pw@127.0.0.1/signin", "title": "Sign in", "tabs": [],
+            "scroll": {"x": 0.0, "y": 0.0, "viewport_width": 0.0, "viewport_height": 0.0,
+                       "page_width": 0.0, "page_height": 0.0},
+            "elements": [{"id": 5, "role": "textbox", "name": "Password", "input_type": "password",
+                          "bbox": {"x": 0.0, "y": 0.0, "width": 1.0, "height": 1.0}}]}
+    }))
+    .expect("an observation event");
+    let Msg::Plan {
+        event: PlanEvent::Observed { observation, .. },
+        ..
+    } = tagger.tag(observed)
+    else {
+        panic!("an observation stays one");
+    };
+    assert_eq!(observation.url, "http://********@127.0.0.1/signin");
+    let typed = Action::Type {
+        id: ElementId(5),
+        text: "hunter22-pw".into(),
+        enter: true,
+    };
+    let proposed: PlanEvent = serde_json::from_value(serde_json::json!({
+        "kind": "proposed", "samples": 1, "unreadable": 0,
+        "candidates": [{"action": typed.to_string(), "count": 1, "prior": 1.0, "first_seen": 0}]
+    }))
+    .expect("a proposal event");
+    let Msg::Plan {
+        event: PlanEvent::Proposed { candidates, .. },
+        ..
+    } = tagger.tag(proposed)
+    else {
+        panic!("a proposal stays one");
+    };
+    assert_eq!(candidates[0].action.to_string(), "type [5] [********] [1]");
+    let Decision::Execute { action, .. } = tagger.unmask(Decision::Execute {
+        action: candidates[0].action.clone(),
+        decided_by: crate::domain::DecidedBy::Human,
+        reason: "approved".into(),
+    }) else {
+        panic!("still an execution");
+    };
+    assert_eq!(action, typed, "the real password is typed");
+}
