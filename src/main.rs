@@ -7,6 +7,15 @@ use clap::Parser;
 mod cli;
 
 fn main() -> ExitCode {
+    // A panic's message may quote what it was working on (a URL with
+    // credentials, a typed password): it goes through the masker too.
+    std::panic::set_hook(Box::new(|info| {
+        cli::output::err(format_args!("{info}"));
+        let trace = std::backtrace::Backtrace::capture();
+        if trace.status() == std::backtrace::BacktraceStatus::Captured {
+            cli::output::err(format_args!("{trace}"));
+        }
+    }));
     let args = cli::Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .enable_all()
