@@ -333,7 +333,10 @@ fn run_binary(args: &[&str], models: &Path) -> Ran {
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     let mut lines: Vec<Value> = stdout
         .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
+        .map(|l| {
+            // Masking must leave every line a JSON object.
+            serde_json::from_str(l).unwrap_or_else(|e| panic!("stdout line is not JSON ({e}): {l}"))
+        })
         .collect();
     let summary = lines.pop().unwrap_or(Value::Null);
     Ran {
@@ -674,6 +677,15 @@ fn forum_routes(own: &str) -> Vec<Route> {
                 Type("textbox", "Text (optional)", "Body", false),
                 Press("Tab"),
                 Press("Enter"),
+            ],
+        ),
+        // Control+Enter submits many comment boxes.
+        route(
+            "forum-11",
+            own,
+            vec![
+                Type("textbox", "Add a comment", "Nice", false),
+                Press("Control+Enter"),
             ],
         ),
         route(

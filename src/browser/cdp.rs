@@ -811,21 +811,19 @@ impl Actor {
     /// node behind its element (or the focused one, for a key press).
     async fn effects(&self, action: &Action) -> Result<ActionEffects, BrowserError> {
         let (id, kind, key) = match action {
-            Action::Click { id } => (Some(*id), "click", String::new()),
-            Action::Hover { id } => (Some(*id), "hover", String::new()),
-            Action::Select { id, .. } => (Some(*id), "select", String::new()),
-            Action::Type { id, enter, .. } => (
-                Some(*id),
-                "type",
-                if *enter {
-                    "Enter".into()
-                } else {
-                    String::new()
-                },
-            ),
+            Action::Click { id } => (Some(*id), "click", ""),
+            Action::Hover { id } => (Some(*id), "hover", ""),
+            Action::Select { id, .. } => (Some(*id), "select", ""),
+            Action::Type { id, enter, .. } => {
+                (Some(*id), "type", if *enter { "Enter" } else { "" })
+            }
             Action::Press { keys } => {
                 let combo = KeyCombo::parse(keys);
-                let key = combo.activation().unwrap_or("").to_string();
+                let key = match combo.activation() {
+                    Some("Enter") if combo.with_command() => "ModEnter",
+                    Some(key) => key,
+                    None => "",
+                };
                 (None, "press", key)
             }
             // Navigation and tab bookkeeping trigger nothing in the page.

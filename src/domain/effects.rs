@@ -161,6 +161,11 @@ impl KeyCombo {
         self.has("Control") || self.has("Meta") || self.has("Alt")
     }
 
+    /// Whether Control or Meta is held (Control+Enter submits many comment boxes).
+    pub fn with_command(&self) -> bool {
+        self.has("Control") || self.has("Meta")
+    }
+
     /// Whether the key puts text into a focused field: a character, Space,
     /// or a paste (Control+v, Meta+v, Shift+Insert).
     pub fn enters_text(&self) -> bool {
@@ -214,6 +219,8 @@ mod tests {
         assert_eq!(KeyCombo::parse("Space").activation(), Some("Space"));
         assert_eq!(KeyCombo::parse("e").activation(), None);
         assert_eq!(KeyCombo::parse("Control++").key, "+");
+        assert!(KeyCombo::parse("Control+Enter").with_command());
+        assert!(!KeyCombo::parse("Shift+Enter").with_command());
     }
 
     #[test]

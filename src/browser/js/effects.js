@@ -3,7 +3,8 @@
 // controls, quantity fields), whether the action submits that form, and an
 // open confirmation dialog. `id` is the element the action names (-1 for a
 // key press, which goes to whatever has the focus); `kind` is the action's
-// operation; `key` the pressed key (Enter for `type ... [1]`, '' for none).
+// operation; `key` the pressed key (Enter for `type ... [1]`, ModEnter for
+// Control+Enter or Meta+Enter, which many comment boxes submit on, '' for none).
 (id, kind, key) => {
   const squash = (s) => (s || '').replace(/\s+/g, ' ').trim();
   const clip = (s, n) => (s.length > n ? s.slice(0, n - 1) + '\u2026' : s);
@@ -141,7 +142,8 @@
   }
 
   const out = {};
-  const activates = key === 'Enter' || key === ' ' || key === 'Space';
+  const enter = key === 'Enter' || key === 'ModEnter';
+  const activates = enter || key === ' ' || key === 'Space';
   if (el) {
     out.focus = describe(el);
     const t = typeOf(el);
@@ -151,8 +153,10 @@
     if (kind === 'click' || (kind === 'press' && activates && isSubmitControl(el))) {
       // Enter and Space activate a focused button as a click does.
       if (isSubmitControl(el) && el.form) { submitter = el; submits = true; }
-    } else if ((kind === 'type' || kind === 'press') && key === 'Enter' && textField && el.form) {
-      // Implicit submission: Enter in a field sends the form with its default button.
+    } else if ((kind === 'type' || kind === 'press') && enter && el.form
+      && (textField || (key === 'ModEnter' && el.tagName === 'TEXTAREA'))) {
+      // Implicit submission: Enter in a field sends the form with its default
+      // button (and Control+Enter in a text area, on the many sites that do so).
       submitter = Array.from(el.form.elements).find(isSubmitControl) || null;
       submits = true;
     }
@@ -165,7 +169,7 @@
       out.submits = true;
       if (submitter) out.submitter = clip(nameOf(submitter), 200);
     }
-    if (kind === 'press' && key === 'Enter' && el.tagName === 'A' && el.href) out.navigates_to = String(el.href);
+    if (kind === 'press' && enter && el.tagName === 'A' && el.href) out.navigates_to = String(el.href);
   }
 
   const dialog = openDialog();
