@@ -430,10 +430,16 @@ pub fn assess(
     let mut risky = risks(action, obs, policy);
     if let Some(effects) = effects {
         for r in effect_risks(action, effects, policy) {
-            // The label rules may have said the same of a password field.
-            let same =
+            // The label rules may have said the same already: of a password
+            // field, or of the very button a click submits the form with.
+            let password =
                 r.contains("password field") && risky.iter().any(|o| o.contains("password field"));
-            if !same {
+            let clicked = matches!(action, Action::Click { .. })
+                && effects.submitter.as_deref().is_some_and(|s| {
+                    r.starts_with(&format!("the click submits its form with \"{s}\""))
+                        && risky.iter().any(|o| o.contains(&format!("\"{s}\"")))
+                });
+            if !(password || clicked) {
                 risky.push(r);
             }
         }
@@ -783,6 +789,30 @@ mod tests {
             GateVerdict::Execute,
             "typing without Enter submits nothing"
         );
+    }
+
+    #[test]
+    fn a_click_on_a_risky_submit_button_is_said_once() {
+        let effects = ActionEffects {
+            focus: Some(focus("button", "Place order")),
+            form: Some(form(
+                "post",
+                "http://127.0.0.1:8080/checkout",
+                &["Place order"],
+            )),
+            submits: true,
+            submitter: Some("Place order".into()),
+            ..ActionEffects::default()
+        };
+        let GateVerdict::Ask { reasons } = verdict(&click(0), &effects) else {
+            panic!("placing an order asks")
+        };
+        assert_eq!(reasons.len(), 1, "{reasons:?}");
+        // A harmless label on a button that submits a risky form: the form speaks.
+        let GateVerdict::Ask { reasons } = verdict(&click(5), &effects) else {
+            panic!("the form places an order")
+        };
+        assert!(reasons[0].contains("submits its form"), "{reasons:?}");
     }
 
     #[test]
