@@ -73,6 +73,18 @@ impl ChatModel for Counting {
             latency: Duration::from_millis(5),
         })
     }
+
+    /// A failure is said to have taken three attempts, as a live adapter's
+    /// retries would.
+    async fn complete_counted(
+        &self,
+        request: &ChatRequest,
+    ) -> (Result<ChatResponse, LlmError>, u32) {
+        match self.complete(request).await {
+            Ok(r) => (Ok(r), 1),
+            Err(e) => (Err(e), 3),
+        }
+    }
 }
 
 fn ask(role: &str, text: &str) -> ChatRequest {
@@ -395,4 +407,24 @@ async fn replaying_a_file_that_does_not_exist_says_how_to_record_one() {
         panic!("a missing replay file must be an error")
     };
     assert!(msg.ends_with("never.jsonl: does not exist; record one first with record_provider = \"openai\" (or \"anthropic\") in models.toml"), "{msg}");
+}
+
+#[tokio::test]
+async fn a_recording_cassette_counts_what_a_failed_live_call_sent_and_a_replay_sends_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.jsonl");
+    let live = Counting::new();
+    let rec = Cassette::record(CassetteFile::open(&path).unwrap(), "m", live.clone());
+    let (failed, sent) = rec.complete_counted(&ask("policy", "fail")).await;
+    assert!(failed.is_err());
+    assert_eq!(sent, 3, "the live model's attempts count");
+    let (_, sent) = rec.complete_counted(&ask("policy", "hello")).await;
+    assert_eq!(sent, 1);
+    let replay = Cassette::replay(CassetteFile::open(&path).unwrap(), "m");
+    let (answer, sent) = replay.complete_counted(&ask("policy", "hello")).await;
+    assert!(answer.is_ok());
+    assert_eq!(sent, 0, "a replayed answer sends nothing");
+    let (miss, sent) = replay.complete_counted(&ask("policy", "unseen")).await;
+    assert!(matches!(miss, Err(LlmError::CassetteMiss { .. })));
+    assert_eq!(sent, 0);
 }

@@ -482,9 +482,18 @@ impl ChatModel for Cassette {
     }
 
     async fn complete(&self, request: &ChatRequest) -> Result<ChatResponse, LlmError> {
+        self.complete_counted(request).await.0
+    }
+
+    /// A recorded answer sends nothing; a live call counts what the live
+    /// model sent, also when it failed.
+    async fn complete_counted(
+        &self,
+        request: &ChatRequest,
+    ) -> (Result<ChatResponse, LlmError>, u32) {
         let hash = self.hash(request);
         if let Some(answer) = self.file.next_answer(&hash) {
-            return Ok(ChatResponse {
+            let replayed = ChatResponse {
                 choices: answer.choices,
                 // The recorded usage, so token metrics survive a replay;
                 // nothing was sent, so it cost nothing.
@@ -493,15 +502,21 @@ impl ChatModel for Cassette {
                 cost_usd: Some(0.0),
                 requests: 0,
                 latency: Duration::ZERO,
-            });
+            };
+            return (Ok(replayed), 0);
         }
         let Some(inner) = &self.inner else {
-            return Err(LlmError::CassetteMiss {
+            let miss = LlmError::CassetteMiss {
                 role: request.role.clone(),
                 hash,
-            });
+            };
+            return (Err(miss), 0);
         };
-        let response = inner.complete(request).await?;
+        let (response, sent) = inner.complete_counted(request).await;
+        let response = match response {
+            Ok(response) => response,
+            Err(e) => return (Err(e), sent),
+        };
         let call = RecordedCall {
             hash,
             role: request.role.clone(),
@@ -522,7 +537,7 @@ impl ChatModel for Cassette {
                 "cannot append to the cassette; this answer is not recorded"
             );
         }
-        Ok(response)
+        (Ok(response), sent)
     }
 }
 
