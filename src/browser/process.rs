@@ -263,7 +263,9 @@ fn launcher() -> Option<&'static mpsc::Sender<Job>> {
                 .name("chromium-launcher".into())
                 .spawn(move || {
                     for job in rx {
-                        job();
+                        // A panicking job must not end the thread: that
+                        // would kill every browser it started.
+                        let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(job));
                     }
                 })
                 .ok()
