@@ -452,7 +452,7 @@ async fn drive(
                 super::run::session_meta(Autonomy::Auto, &config, &shared.roles, browser).await;
             let parent = args.session_dir.join(planner.name());
             let (dir, events, recorder) =
-                super::replay::start_session(&parent, &meta, shared.masker.clone(), |_| {})?;
+                super::replay::start_session(&parent, &meta, shared.masker.for_run(), |_| {})?;
             let summary = agent::run(browser, &shared.roles, &config, Some(events), |_| {}).await;
             super::replay::finish_session(recorder).await;
             // The name the summary's JSON uses (`max_steps`, ...).

@@ -45,10 +45,29 @@ struct Fields {
     focused: bool,
 }
 
+/// What one run's pages say: kept per run, as runs that share secrets
+/// (a benchmark's parallel tasks) number their steps each from 1.
+#[derive(Default)]
+struct Pages {
+    /// By step, the latest [`STEPS_KEPT`] only.
+    by_step: BTreeMap<u32, Fields>,
+    /// What executed key presses have typed into the focused password field
+    /// so far: a secret as a whole (a form body or a model may repeat it).
+    typing: String,
+}
+
+impl Pages {
+    fn is_password(&self, id: u32) -> bool {
+        self.by_step.values().any(|p| p.ids.contains(&id))
+    }
+
+    fn password_focused(&self) -> bool {
+        self.by_step.values().any(|p| p.focused)
+    }
+}
+
 #[derive(Default)]
 struct Known {
-    /// By step, the latest [`STEPS_KEPT`] only.
-    pages: BTreeMap<u32, Fields>,
     /// Learned and given secrets, longest first (so a secret containing
     /// another is replaced whole).
     secrets: Vec<String>,
@@ -56,18 +75,17 @@ struct Known {
     /// `press`, since the history of later steps repeats them when the
     /// field is long gone (a search box's `press [e]` is masked too then).
     pressed: HashSet<String>,
-    /// What executed key presses have typed into the focused password field
-    /// so far: a secret as a whole (a form body or a model may repeat it).
-    typing: String,
 }
 
 /// One masking layer for every output of a process. Clones share what they
 /// know: a key added or a password learned through one clone is masked by
 /// all of them, so the journal, the terminal, the log and the inspector
-/// cannot disagree about what is secret.
+/// cannot disagree about what is secret. [`Masker::for_run`] gives a run
+/// its own view of its pages while sharing the secrets.
 #[derive(Default, Clone)]
 pub struct Masker {
     known: Arc<RwLock<Known>>,
+    pages: Arc<RwLock<Pages>>,
 }
 
 impl std::fmt::Debug for Masker {
@@ -92,6 +110,23 @@ impl Masker {
 
     fn write(&self) -> RwLockWriteGuard<'_, Known> {
         self.known.write().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    fn pages(&self) -> RwLockReadGuard<'_, Pages> {
+        self.pages.read().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    fn pages_mut(&self) -> RwLockWriteGuard<'_, Pages> {
+        self.pages.write().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// A masker for one more run beside others: the same secrets (learned by
+    /// any run, masked in all), its own password fields and typing.
+    pub fn for_run(&self) -> Masker {
+        Masker {
+            known: Arc::clone(&self.known),
+            pages: Arc::default(),
+        }
     }
 
     /// A value that must never be written (an API key): masked everywhere.
@@ -151,14 +186,14 @@ impl Masker {
                 }
             }
         }
-        let mut known = self.write();
+        let mut pages = self.pages_mut();
         if !fields.focused {
             // The field lost focus: what was typed into it is complete.
-            known.typing.clear();
+            pages.typing.clear();
         }
-        known.pages.insert(step, fields);
-        while known.pages.len() > STEPS_KEPT {
-            known.pages.pop_first();
+        pages.by_step.insert(step, fields);
+        while pages.by_step.len() > STEPS_KEPT {
+            pages.by_step.pop_first();
         }
     }
 
@@ -221,22 +256,22 @@ impl Masker {
         let crate::domain::Action::Press { keys } = action else {
             return;
         };
-        let mut known = self.write();
-        if !Masker::password_focused(&known) {
+        let mut pages = self.pages_mut();
+        if !pages.password_focused() {
             return;
         }
         let key = keys.strip_prefix("Shift+").unwrap_or(keys);
-        let before = known.typing.clone();
+        let before = pages.typing.clone();
         match key {
             "Backspace" => {
-                known.typing.pop();
+                pages.typing.pop();
             }
-            "Space" => known.typing.push(' '),
-            k if k.chars().count() == 1 => known.typing.push_str(k),
+            "Space" => pages.typing.push(' '),
+            k if k.chars().count() == 1 => pages.typing.push_str(k),
             _ => return,
         }
-        let typed = known.typing.clone();
-        drop(known);
+        let typed = pages.typing.clone();
+        drop(pages);
         // The shorter text typed before is part of this one: replace it.
         if before.len() >= MIN_LITERAL {
             self.write().secrets.retain(|s| *s != before);
@@ -246,20 +281,13 @@ impl Masker {
         }
     }
 
-    fn is_password(&self, known: &Known, id: u32) -> bool {
-        known.pages.values().any(|p| p.ids.contains(&id))
-    }
-
-    fn password_focused(known: &Known) -> bool {
-        known.pages.values().any(|p| p.focused)
-    }
-
     /// Records the text of each `type [id] [text]` into a password field,
     /// and each key pressed while one has focus.
     pub fn learn(&self, text: &str) {
         let keys: Vec<String> = {
+            let pages = self.pages();
             let known = self.read();
-            if Masker::password_focused(&known) {
+            if pages.password_focused() {
                 pressed_spans(text)
                     .into_iter()
                     .map(|(start, end)| &text[start..end])
@@ -274,10 +302,11 @@ impl Masker {
             self.write().pressed.extend(keys);
         }
         let found: Vec<String> = {
+            let pages = self.pages();
             let known = self.read();
             typed_spans(text)
                 .into_iter()
-                .filter(|(id, _, _)| self.is_password(&known, *id))
+                .filter(|(id, _, _)| pages.is_password(*id))
                 .map(|(_, start, end)| text[start..end].to_string())
                 .filter(|secret| secret.len() >= MIN_LITERAL && secret != MASK)
                 .filter(|secret| !known.secrets.contains(secret))
@@ -292,13 +321,15 @@ impl Masker {
     /// `type` into a password field, a key pressed while a password field
     /// has focus, every known secret, and credentials in headers and URLs.
     pub fn scrub(&self, text: &str) -> String {
+        // Pages before secrets, here and everywhere both are held.
+        let pages = self.pages();
         let known = self.read();
         let mut spans: Vec<(usize, usize)> = typed_spans(text)
             .into_iter()
-            .filter(|(id, start, end)| self.is_password(&known, *id) && &text[*start..*end] != MASK)
+            .filter(|(id, start, end)| pages.is_password(*id) && &text[*start..*end] != MASK)
             .map(|(_, start, end)| (start, end))
             .collect();
-        let focused = Masker::password_focused(&known);
+        let focused = pages.password_focused();
         if focused || !known.pressed.is_empty() {
             spans.extend(pressed_spans(text).into_iter().filter(|(start, end)| {
                 let keys = &text[*start..*end];
@@ -680,6 +711,27 @@ mod tests {
             !format!("{a:?}").contains("key-of-the-run"),
             "Debug hides secrets"
         );
+    }
+
+    #[test]
+    fn runs_side_by_side_share_secrets_but_not_their_pages() {
+        let shared = Masker::new();
+        let (a, b) = (shared.for_run(), shared.for_run());
+        a.observe(
+            3,
+            &mut json!({"elements": [{"id": 7, "input_type": "password"}]}),
+        );
+        // Run b's step 3 has no password field; run a's still counts.
+        b.observe(3, &mut json!({"elements": []}));
+        assert_eq!(a.scrub("type [7] [pw-of-a] [1]"), "type [7] [********] [1]");
+        assert_eq!(b.scrub("type [7] [emma] [0]"), "type [7] [emma] [0]");
+        a.learn("type [7] [pw-of-a] [1]");
+        assert_eq!(
+            b.scrub("b saw pw-of-a"),
+            "b saw ********",
+            "secrets are shared"
+        );
+        assert_eq!(shared.scrub("pw-of-a"), MASK);
     }
 
     #[test]
