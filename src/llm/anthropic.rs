@@ -230,11 +230,13 @@ pub fn encode_request(model: &str, req: &ChatRequest, default_max_tokens: u32) -
     if !system.is_empty() {
         body["system"] = json!(system.join("\n\n"));
     }
-    if let Some(t) = req.temperature {
-        body["temperature"] = json!(t);
-    }
-    if let Some(p) = req.top_p {
-        body["top_p"] = json!(p);
+    // Claude models from Opus 4.1 and Sonnet 4.5 on refuse `temperature` and
+    // `top_p` in one request (Anthropic advises changing only one); the
+    // temperature is what the planner varies, so `top_p` goes only alone.
+    match (req.temperature, req.top_p) {
+        (Some(t), _) => body["temperature"] = json!(t),
+        (None, Some(p)) => body["top_p"] = json!(p),
+        (None, None) => {}
     }
     if !req.stop.is_empty() {
         body["stop_sequences"] = json!(req.stop);
@@ -334,6 +336,19 @@ pub fn parse_response(bytes: &[u8]) -> Result<Parsed, String> {
 mod tests {
     use super::*;
     use crate::llm::{ImageDetail, Png};
+
+    #[test]
+    fn temperature_and_top_p_never_travel_together() {
+        let mut req = ChatRequest::new("reward", vec![Message::user(vec![Part::Text("t".into())])]);
+        req.temperature = Some(0.7);
+        req.top_p = Some(0.95);
+        let body = encode_request("claude-sonnet-4-5", &req, 1024);
+        assert_eq!(body["temperature"], json!(0.7_f32));
+        assert!(body.get("top_p").is_none(), "{body}");
+        req.temperature = None;
+        let body = encode_request("claude-sonnet-4-5", &req, 1024);
+        assert_eq!(body["top_p"], json!(0.95_f32));
+    }
 
     #[test]
     fn system_messages_go_to_the_top_and_images_are_base64_blocks() {
