@@ -156,3 +156,23 @@ fn a_launch_sweeps_profiles_of_dead_owners_and_keeps_live_ones() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// The parent-death signal fires when the *thread* that started Chromium
+/// ends. tokio's blocking threads end after 10 s idle; a browser must not
+/// go with one of them.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_browser_outlives_the_runtimes_idle_threads() {
+    use dreamscope::browser::{Browser, ObserveOptions};
+    let browser = common::launch().await;
+    let pid = browser.process_id().expect("a launched browser has a pid");
+    // Past tokio's keep-alive for idle blocking threads (10 s).
+    tokio::time::sleep(Duration::from_secs(12)).await;
+    assert!(
+        std::path::Path::new(&format!("/proc/{pid}")).exists(),
+        "Chromium {pid} is still running"
+    );
+    browser.goto("about:blank").await.unwrap();
+    let (obs, _) = browser.observe(ObserveOptions::default()).await.unwrap();
+    assert_eq!(obs.url, "about:blank");
+    browser.close().await.unwrap();
+}
