@@ -332,3 +332,47 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
     };
     assert_eq!(action, typed, "the real password is typed");
 }
+
+/// A call that failed after its retries says so, with its requests and error.
+#[test]
+fn a_failed_model_call_is_shown_failed_with_its_requests() {
+    let mut state = asking(Autonomy::Manual);
+    apply(
+        &mut state,
+        1,
+        PlanEvent::Call {
+            call: CallRecord {
+                role: "world_model".into(),
+                model: "openai:scripted".into(),
+                prompt: "# Task\npredict".into(),
+                requests: 3,
+                error: Some(
+                    "world_model: http://x/v1 answered 0 choices where 3 were asked for".into(),
+                ),
+                ..CallRecord::default()
+            },
+        },
+    );
+    update(&mut state, key('2'));
+    let theme = Theme::default();
+    let highlighter = Highlighter::new(theme.syntax.as_deref());
+    let look = Look {
+        theme: &theme,
+        highlighter: &highlighter,
+        images: false,
+    };
+    let mut terminal = Terminal::new(TestBackend::new(120, 40)).unwrap();
+    update(
+        &mut state,
+        Msg::Resize {
+            width: 120,
+            height: 40,
+        },
+    );
+    terminal.draw(|f| render(f, &state, &look)).unwrap();
+    let screen = terminal.backend().to_string();
+    assert!(
+        screen.contains("FAILED after 3 requests: world_model: http://x/v1 answered 0 choices"),
+        "{screen}"
+    );
+}

@@ -515,6 +515,12 @@ fn calls(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
             t.dim(),
         ),
     ])];
+    if let Some(error) = &call.error {
+        lines.push(Line::styled(
+            format!("FAILED after {} requests: {error}", call.requests),
+            t.bad(),
+        ));
+    }
     lines.push(Line::styled("── prompt ──", t.key()));
     lines.extend(look.highlighter.lines(&call.prompt).iter().cloned());
     for (i, r) in call.responses.iter().enumerate() {
