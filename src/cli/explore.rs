@@ -17,7 +17,7 @@ use dreamscope::explore::summary::Summary;
 use dreamscope::explore::walk::ActionMix;
 use dreamscope::explore::{ExploreError, ExploreEvent, ExploreSettings, Explorer, Run};
 use dreamscope::llm::config::RoleName;
-use dreamscope::planner::prompts::Prompts;
+use dreamscope::planner::prompts::{Prompts, Sight};
 use dreamscope::sandbox::{SandboxServer, start_sites};
 use dreamscope::shard::Shard;
 
@@ -146,6 +146,7 @@ fn models(args: &ExploreArgs) -> anyhow::Result<Models> {
             // Descriptions are facts, not samples.
             temperature: 0.0,
             max_tokens: r.max_tokens.min(400),
+            images: r.sight != Sight::TextOnly,
         }),
         None => Box::new(ObservedDescriber),
     };
@@ -155,6 +156,7 @@ fn models(args: &ExploreArgs) -> anyhow::Result<Models> {
             prompts: r.prompts,
             detail: r.detail,
             temperature: r.temperature,
+            images: r.sight != Sight::TextOnly,
         }),
         None => Box::new(PageWords),
     };

@@ -240,15 +240,21 @@ pub struct ModelDescriber {
     pub detail: ImageDetail,
     pub temperature: f32,
     pub max_tokens: u32,
+    /// False for a text-only model (`vision = false`): the screenshots stay
+    /// out and it describes from the element lists.
+    pub images: bool,
 }
 
 impl ModelDescriber {
     pub fn messages(&self, t: &Transition<'_>) -> Vec<Message> {
         let image = |obs: &Observation| {
-            obs.screenshot.as_ref().map(|s| Part::Image {
-                png: Png(std::sync::Arc::new(s.png.clone())),
-                detail: self.detail,
-            })
+            obs.screenshot
+                .as_ref()
+                .filter(|_| self.images)
+                .map(|s| Part::Image {
+                    png: Png(std::sync::Arc::new(s.png.clone())),
+                    detail: self.detail,
+                })
         };
         let difference = if t.diff.is_empty() {
             "Nothing in the element list changed.".to_string()
@@ -256,6 +262,11 @@ impl ModelDescriber {
             observed_change(t.before, t.after)
         };
         let mut parts = vec![Part::Text(self.prompts.describer_system())];
+        if !self.images {
+            parts.push(Part::Text(
+                "The screenshots are left out (this model reads text only): describe from what changed in the element list.".into(),
+            ));
+        }
         parts.push(Part::Text("The page before the interaction:".into()));
         parts.extend(image(t.before));
         parts.push(Part::Text("The page after the interaction:".into()));
@@ -415,6 +426,49 @@ mod tests {
             assert_eq!(d.element, element, "{raw:?}");
             assert_eq!(d.change, change, "{raw:?}");
         }
+    }
+
+    #[test]
+    fn a_text_only_describer_gets_no_screenshots_and_is_told_so() {
+        let model = crate::llm::OpenAiCompatible::new(crate::llm::OpenAiConfig::new(
+            "http://127.0.0.1:9/v1",
+            "m",
+        ))
+        .expect("a client");
+        let shot = |b: u8| Observation {
+            screenshot: Some(crate::domain::Screenshot { png: vec![b; 4] }),
+            ..Observation::default()
+        };
+        let (before, after) = (shot(1), shot(2));
+        let element = Element::default();
+        let action = Action::Click { id: ElementId(1) };
+        let diff = ObservationDiff::default();
+        let t = Transition {
+            before: &before,
+            after: &after,
+            action: &action,
+            element: &element,
+            diff: &diff,
+        };
+        let mut d = ModelDescriber {
+            model: std::sync::Arc::new(model),
+            prompts: std::sync::Arc::new(Prompts::default()),
+            detail: ImageDetail::Auto,
+            temperature: 0.0,
+            max_tokens: 100,
+            images: true,
+        };
+        let count = |m: &[Message]| {
+            m[0].parts
+                .iter()
+                .filter(|p| matches!(p, Part::Image { .. }))
+                .count()
+        };
+        assert_eq!(count(&d.messages(&t)), 2);
+        d.images = false;
+        let m = d.messages(&t);
+        assert_eq!(count(&m), 0);
+        assert!(m[0].text().contains("reads text only"), "{}", m[0].text());
     }
 
     #[test]

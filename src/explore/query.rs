@@ -83,6 +83,8 @@ pub struct ModelQueries {
     pub prompts: Arc<Prompts>,
     pub detail: ImageDetail,
     pub temperature: f32,
+    /// False for a text-only model (`vision = false`): no screenshot.
+    pub images: bool,
 }
 
 /// The text of an answer: its first double-quoted part, else its first
@@ -121,7 +123,7 @@ impl QueryWriter for ModelQueries {
         seed: u64,
     ) -> Result<(String, LlmTotals), LlmError> {
         let mut parts = Vec::new();
-        if let Some(shot) = &page.screenshot {
+        if let Some(shot) = page.screenshot.as_ref().filter(|_| self.images) {
             parts.push(Part::Image {
                 png: Png(Arc::new(shot.png.clone())),
                 detail: self.detail,
