@@ -474,11 +474,20 @@ fn scrub_credentials(text: &str) -> String {
         if rest.starts_with("authorization:") || rest.starts_with("authorization\":") {
             let skip = rest.find(':').map_or(0, |c| c + 1);
             out.push_str(&text[i..i + skip]);
-            out.push(' ');
-            out.push_str(MASK);
             i += skip;
-            while i < b.len() && b[i] != b'\n' {
+            // Spaces and a quote that opens the value stay.
+            while i < b.len() && matches!(b[i], b' ' | b'"') {
+                out.push(b[i] as char);
                 i += 1;
+            }
+            // The value runs to the end of the line, or of the JSON string
+            // it is in: a JSON line stays JSON.
+            let start = i;
+            while i < b.len() && !matches!(b[i], b'\n' | b'\r' | b'"' | b'\\' | b',' | b'}') {
+                i += 1;
+            }
+            if i > start {
+                out.push_str(MASK);
             }
             continue;
         }
@@ -774,6 +783,14 @@ mod tests {
             "Authorization: ********\nnext"
         );
         assert_eq!(m.scrub("use Bearer tok123 now"), "use Bearer ******** now");
+        let line =
+            r#"{"a":"Authorization: Basic dXNlcg==","b":{"authorization":"Bearer t"},"c":1}"#;
+        let masked = m.scrub(line);
+        assert_eq!(
+            masked,
+            r#"{"a":"Authorization: ********","b":{"authorization":"********"},"c":1}"#
+        );
+        assert!(serde_json::from_str::<Value>(&masked).is_ok(), "still JSON");
         assert_eq!(
             m.scrub("key sk-abcdefghijklmnopqrstuvwx end"),
             "key ******** end"
