@@ -167,11 +167,6 @@ impl Recorder {
         self.n == 0
     }
 
-    /// The masker every line goes through (shared with the run's other outputs).
-    pub fn masker(&self) -> &Masker {
-        &self.masker
-    }
-
     /// Appends one event (and its screenshot); returns its number.
     pub fn record(&mut self, event: &PlanEvent) -> Result<u64, SessionError> {
         let n = self.n + 1;
