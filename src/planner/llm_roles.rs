@@ -6,7 +6,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 
 use super::parse;
-use super::prompts::{Look, Prompts, Sight, action_description};
+use super::prompts::{ImaginedAction, Look, Prompts, Sight, action_description};
 use super::roles::{
     Answer, CallRecord, Policy, Proposal, Refinement, Refiner, Reward, RoleError, StepContext,
     WorldModel,
@@ -200,17 +200,15 @@ impl WorldModel for LlmWorldModel {
     ) -> Answer<Vec<String>> {
         let r = &self.0;
         let messages = if r.dreamer_style {
-            // Dreamer-7B sees the real screenshot only; earlier imagined
-            // actions become part of the one sentence.
-            let mut description: Vec<String> = chain
-                .iter()
-                .map(|s| action_description(&s.action, &ctx.observation))
-                .collect();
-            description.push(action_description(action, &ctx.observation));
+            // Dreamer-7B sees the real screenshot only: the changes
+            // predicted for the earlier imagined actions come in words
+            // before the sentence about this one.
+            let description = action_description(action, &ctx.observation);
             r.prompts
-                .world_model_dreamer(ctx, &description.join(", then "), r.look())
+                .world_model_dreamer(ctx, chain, &description, r.look())
         } else {
-            r.prompts.world_model(ctx, chain, action, r.look())
+            let action = ImaginedAction::Real(action.clone());
+            r.prompts.world_model(ctx, chain, &action, r.look())
         };
         let (response, call) = r
             .ask("world_model", messages, samples, r.temperature)
@@ -246,6 +244,21 @@ impl Reward for LlmReward {
     async fn value(&self, ctx: &StepContext, samples: u32) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
         let messages = r.prompts.value(ctx, r.look());
+        let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
+        Ok((
+            response.choices.iter().map(|c| parse::score(c)).collect(),
+            vec![call],
+        ))
+    }
+
+    async fn rerank(
+        &self,
+        ctx: &StepContext,
+        action: &Action,
+        samples: u32,
+    ) -> Answer<Vec<ScoreSample>> {
+        let r = &self.0;
+        let messages = r.prompts.rerank(ctx, action, r.look());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),

@@ -1,14 +1,18 @@
-//! Prompt templates (our own words, meeting the contracts of DESIGN §1) and
-//! how requests are laid out.
+//! Prompt templates (our own words, carrying every instruction of the
+//! paper's appendix; [`INSTRUCTIONS`] lists them) and how requests are laid
+//! out.
 //!
-//! Every request of a step, whatever its role, begins with the same shared
-//! context (objective, page and history, then the screenshot), continues with
-//! the role's instructions (the `*_system` templates) and ends with what is
-//! specific to one candidate or trajectory. Providers that cache prompt
-//! prefixes (OpenAI, vLLM) then serve most of a step's input from cache, the
-//! first request of each role included. The instructions are not a system
-//! message because a system message comes first, and would end the prefix
-//! the roles share at its first character.
+//! Every request of a step, whatever its role, begins with the page (URL,
+//! tabs, elements, then the screenshot), continues with the role's
+//! instructions (the `*_system` templates) and ends with what only that role
+//! sees: the objective and the real history for the policy, refiner, reward
+//! and rerank; the action and the imagined chain for the world model, which
+//! never sees the task or the real history (told the goal, a world model
+//! predicts the outcomes the goal hopes for). Providers that cache prompt
+//! prefixes (OpenAI, vLLM) then serve the page, the largest part of every
+//! request, from cache. The instructions are not a system message because a
+//! system message comes first, and would end the shared prefix at its first
+//! character.
 
 use std::collections::BTreeMap;
 
@@ -19,9 +23,10 @@ use super::roles::StepContext;
 
 /// The template names, which are also the file names (`NAME.txt`) a prompt
 /// directory may override.
-pub const NAMES: [&str; 16] = [
+pub const NAMES: [&str; 19] = [
+    "page",
+    "objective",
     "policy_system",
-    "context",
     "page_text_only",
     "page_som",
     "imagined",
@@ -32,6 +37,8 @@ pub const NAMES: [&str; 16] = [
     "world_model_dreamer",
     "reward_system",
     "reward_user",
+    "rerank_system",
+    "rerank_user",
     "value_user",
     "describer_system",
     "describer_user",
@@ -42,7 +49,8 @@ pub const NAMES: [&str; 16] = [
 pub fn builtin(name: &str) -> &'static str {
     match name {
         "policy_system" => include_str!("prompts/policy_system.txt"),
-        "context" => include_str!("prompts/context.txt"),
+        "page" => include_str!("prompts/page.txt"),
+        "objective" => include_str!("prompts/objective.txt"),
         "page_text_only" => include_str!("prompts/page_text_only.txt"),
         "page_som" => include_str!("prompts/page_som.txt"),
         "imagined" => include_str!("prompts/imagined.txt"),
@@ -53,6 +61,8 @@ pub fn builtin(name: &str) -> &'static str {
         "world_model_dreamer" => include_str!("prompts/world_model_dreamer.txt"),
         "reward_system" => include_str!("prompts/reward_system.txt"),
         "reward_user" => include_str!("prompts/reward_user.txt"),
+        "rerank_system" => include_str!("prompts/rerank_system.txt"),
+        "rerank_user" => include_str!("prompts/rerank_user.txt"),
         "value_user" => include_str!("prompts/value_user.txt"),
         "describer_system" => include_str!("prompts/describer_system.txt"),
         "describer_user" => include_str!("prompts/describer_user.txt"),
@@ -78,17 +88,93 @@ pub enum PromptError {
 /// The placeholders each template is filled with.
 pub fn placeholders(name: &str) -> &'static [&'static str] {
     match name {
-        "context" => &["task", "observation", "history"],
+        "page" => &["observation"],
+        "objective" => &["task", "history"],
         "imagined" => &["chain"],
         "refiner_user" => &["candidates"],
         "world_model_user" => &["chain", "action", "target"],
-        "world_model_dreamer" => &["description"],
+        "world_model_dreamer" => &["earlier", "description"],
         "reward_user" => &["trajectory"],
+        "rerank_user" => &["action", "target"],
         "describer_user" => &["action", "element", "url_before", "url_after", "difference"],
         "explore_query" => &["url", "title", "field"],
         _ => &[],
     }
 }
+
+/// One instruction of the paper's appendix, where our default prompt gives
+/// it, and a phrase of ours that carries it. The README's fidelity table
+/// lists these rows and the tests check each phrase in the rendered default
+/// prompt of its role, so neither can drift from the templates unnoticed.
+#[derive(Debug, Clone, Copy)]
+pub struct Instruction {
+    /// `policy`, `imagined`, `refiner`, `world_model`, `dreamer`, `reward` or `rerank`.
+    pub role: &'static str,
+    pub template: &'static str,
+    /// The paper's instruction, paraphrased.
+    pub rule: &'static str,
+    /// Text of the default template that carries it.
+    pub phrase: &'static str,
+}
+
+const fn rule(
+    role: &'static str,
+    template: &'static str,
+    rule: &'static str,
+    phrase: &'static str,
+) -> Instruction {
+    Instruction {
+        role,
+        template,
+        rule,
+        phrase,
+    }
+}
+
+#[rustfmt::skip]
+pub const INSTRUCTIONS: &[Instruction] = &[
+    rule("policy", "policy_system", "the agent's role: a browser agent working for a user", "operates a web browser for a user"),
+    rule("policy", "policy_system", "the element list format, static text with an empty id", "`[] [StaticText] [Free shipping]`"),
+    rule("policy", "policy_system", "the screenshot, the URL and the open tabs are given", "the open tabs"),
+    rule("policy", "policy_system", "the previous actions help track progress", "they tell you how far you have got"),
+    rule("policy", "policy_system", "every action and what it does", "`go_forward`: undo a `go_back`"),
+    rule("policy", "policy_system", "type presses Enter unless told [0]", "Enter is pressed afterwards unless you add a last `[0]`"),
+    rule("policy", "policy_system", "stop [answer], with the answer in the brackets", "put the answer between the brackets"),
+    rule("policy", "policy_system", "stop [N/A] when the objective cannot be achieved", "`stop [N/A]`"),
+    rule("policy", "policy_system", "only an action valid for the current observation", "Issue only an action that is possible on the current page"),
+    rule("policy", "policy_system", "one action at a time", "Issue exactly one action per answer"),
+    rule("policy", "policy_system", "reason step by step, following the examples", "Reason step by step, as the examples below do"),
+    rule("policy", "policy_system", "the fixed lead-in phrase, then the action in a code span", "\"In summary, the next action I will perform is\" followed by the action inside a code span"),
+    rule("policy", "policy_system", "stop once the objective is achieved, nothing after stop", "write nothing after the stop action"),
+    rule("policy", "policy_system", "worked examples (three of our own)", "Example 3"),
+    rule("imagined", "imagined", "the imagined next action as a sentence naming operation and element", "one short sentence that says the operation and the element it acts on"),
+    rule("imagined", "imagined", "stay faithful to the imagined page", "Stay faithful to the imagined page"),
+    rule("imagined", "imagined", "do not repeat earlier imagined actions", "Do not repeat an action that was already imagined"),
+    rule("refiner", "refiner_system", "filter the candidates, do not choose the best", "You do not pick the best one. Your job is to filter"),
+    rule("refiner", "refiner_system", "keep every action that could possibly help", "Keep every candidate that could possibly help"),
+    rule("refiner", "refiner_system", "the agent acts over several steps; keep indirect actions", "Some actions look indirect at first sight"),
+    rule("refiner", "refiner_system", "one clearly best and the rest clearly irrelevant: keep only it, sparingly", "every other one is clearly irrelevant may you keep that one alone; do this rarely"),
+    rule("refiner", "refiner_system", "select at least one action", "Always keep at least one candidate"),
+    rule("refiner", "refiner_system", "evaluate each candidate as action: ... rationale: ...", "`action: <the candidate> rationale:"),
+    rule("refiner", "refiner_system", "end with the indices from 0, semicolons, no spaces", "Selected actions: 0;2;3"),
+    rule("world_model", "world_model_system", "predict the effect of the action on the page in the screenshot", "You predict how a web page reacts to an action"),
+    rule("world_model", "world_model_system", "earlier imagined actions and their changes are applied first", "actions already imagined on this page, in order, each with the changes predicted for it"),
+    rule("world_model", "world_model_system", "elements that appear, disappear, change", "which elements appear"),
+    rule("world_model", "world_model_system", "as comprehensive and detailed as possible", "Be as complete and detailed as you can"),
+    rule("world_model", "world_model_system", "output only State changes: ...", "Answer with `State changes:` followed by the prediction, and write nothing else"),
+    rule("dreamer", "world_model_dreamer", "Dreamer-7B: the screenshot and one sentence about the action", "Describe what you would see on this page after"),
+    rule("dreamer", "prompts.rs", "Dreamer-7B at H >= 2: the earlier predicted changes too", "These changes already happened to this page"),
+    rule("reward", "reward_system", "judge whether the simulated trajectory succeeds", "Decide whether the simulated steps end with the objective achieved"),
+    rule("reward", "reward_system", "the predicted state is the current page plus all predicted changes", "the current page with all the predicted changes applied in order"),
+    rule("reward", "reward_system", "if not, whether it is on the right track", "whether the simulated steps are on the right track towards success"),
+    rule("reward", "reward_system", "the changes come from a world model and may not be faithful", "the predicted changes come from the agent's world model, not from the real site"),
+    rule("reward", "reward_system", "an action may not even exist on the real site", "may not even exist on the real site"),
+    rule("reward", "reward_system", "unreasonable changes mean probably failure", "when the predicted changes are not plausible for this page, the trajectory most likely fails"),
+    rule("reward", "reward_system", "the answer format", "Status: \"success\" or \"failure\"\nOn the right track to success: \"yes\" or \"no\""),
+    rule("rerank", "rerank_system", "its own prompt: the model cannot predict the future", "you cannot see the future"),
+    rule("rerank", "rerank_system", "judge from the current page and the proposed action alone", "judge from the current page and the proposed action alone"),
+    rule("rerank", "rerank_system", "the reward's answer format", "Status: \"success\" or \"failure\"\nOn the right track to success: \"yes\" or \"no\""),
+];
 
 /// Which picture of the page a role gets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -174,8 +260,15 @@ impl Prompts {
         out
     }
 
-    /// The shared context: objective, page, history.
-    pub fn context(&self, ctx: &StepContext) -> String {
+    /// The page as every request of a step begins: URL, tabs, elements.
+    pub fn page(&self, ctx: &StepContext) -> String {
+        self.fill("page", &[("observation", &ctx.observation.to_string())])
+    }
+
+    /// What the policy, refiner, reward and rerank see after their
+    /// instructions, and the world model never: the objective and the
+    /// actions really taken.
+    pub fn objective(&self, ctx: &StepContext) -> String {
         let history = if ctx.history.is_empty() {
             "None".to_string()
         } else {
@@ -186,21 +279,14 @@ impl Prompts {
                 .collect::<Vec<_>>()
                 .join("\n")
         };
-        self.fill(
-            "context",
-            &[
-                ("task", &ctx.task),
-                ("observation", &ctx.observation.to_string()),
-                ("history", &history),
-            ],
-        )
+        self.fill("objective", &[("task", &ctx.task), ("history", &history)])
     }
 
-    /// Shared context text and picture (the prefix every role that looks the
-    /// same way shares), then the role's instructions; the caller appends its
-    /// own tail.
+    /// The page and its picture (the prefix every role that looks the same
+    /// way shares), then the role's instructions; the caller appends what
+    /// only its role sees.
     fn prefix(&self, instructions: &str, ctx: &StepContext, look: Look) -> Vec<Part> {
-        let mut parts = vec![Part::Text(self.context(ctx))];
+        let mut parts = vec![Part::Text(self.page(ctx))];
         parts.extend(self.picture(ctx, look));
         parts.push(Part::Text(self.template(instructions).to_string()));
         parts
@@ -228,6 +314,8 @@ impl Prompts {
         }
     }
 
+    /// The policy's request; with a non-empty `chain` the imagined policy's,
+    /// which names its next action in words (the imagined page has no ids).
     pub fn policy(
         &self,
         ctx: &StepContext,
@@ -235,10 +323,12 @@ impl Prompts {
         look: impl Into<Look>,
     ) -> Vec<Message> {
         let mut parts = self.prefix("policy_system", ctx, look.into());
+        parts.push(Part::Text(self.objective(ctx)));
         if !chain.is_empty() {
-            parts.push(Part::Text(
-                self.fill("imagined", &[("chain", &chain_text(chain))]),
-            ));
+            parts.push(Part::Text(self.fill(
+                "imagined",
+                &[("chain", &chain_text(chain, &ctx.observation))],
+            )));
         }
         vec![Message::user(parts)]
     }
@@ -250,6 +340,7 @@ impl Prompts {
         look: impl Into<Look>,
     ) -> Vec<Message> {
         let mut parts = self.prefix("refiner_system", ctx, look.into());
+        parts.push(Part::Text(self.objective(ctx)));
         let list = candidates
             .iter()
             .enumerate()
@@ -269,27 +360,38 @@ impl Prompts {
         vec![Message::user(parts)]
     }
 
+    /// The world model's request: the page, its instructions, the imagined
+    /// chain and the action. Neither the task nor the real history.
     pub fn world_model(
         &self,
         ctx: &StepContext,
         chain: &[ImaginedStep],
-        action: &Action,
+        action: &ImaginedAction,
         look: impl Into<Look>,
     ) -> Vec<Message> {
         let mut parts = self.prefix("world_model_system", ctx, look.into());
         let chain_block = if chain.is_empty() {
             String::new()
         } else {
-            format!("EARLIER IMAGINED ACTIONS:\n{}\n", chain_text(chain))
+            format!(
+                "EARLIER IMAGINED ACTIONS (in order; assume they happened):\n{}\n\n",
+                chain_text(chain, &ctx.observation)
+            )
         };
-        let target = describe_target(action, &ctx.observation)
-            .map(|t| format!("It acts on {t}."))
-            .unwrap_or_default();
+        let (action, target) = match action {
+            ImaginedAction::Real(a) => (
+                a.to_string(),
+                describe_target(a, &ctx.observation)
+                    .map(|t| format!("It acts on {t}."))
+                    .unwrap_or_default(),
+            ),
+            ImaginedAction::Said(sentence) => (sentence.clone(), String::new()),
+        };
         parts.push(Part::Text(self.fill(
             "world_model_user",
             &[
                 ("chain", &chain_block),
-                ("action", &action.to_string()),
+                ("action", &action),
                 ("target", &target),
             ],
         )));
@@ -297,11 +399,13 @@ impl Prompts {
     }
 
     /// The Dreamer-7B form: the screenshot and one sentence, no system
-    /// prompt; `description` is [`action_description`]'s wording. Always
-    /// the plain screenshot: Dreamer-7B was trained on unmarked pages.
+    /// prompt; `description` is [`action_description`]'s wording, and the
+    /// changes predicted for the imagined `chain` come first. Always the
+    /// plain screenshot: Dreamer-7B was trained on unmarked pages.
     pub fn world_model_dreamer(
         &self,
         ctx: &StepContext,
+        chain: &[ImaginedStep],
         description: &str,
         look: impl Into<Look>,
     ) -> Vec<Message> {
@@ -314,9 +418,28 @@ impl Prompts {
         {
             parts.push(image(png, look.detail));
         }
-        parts.push(Part::Text(
-            self.fill("world_model_dreamer", &[("description", description)]),
-        ));
+        let earlier = if chain.is_empty() {
+            String::new()
+        } else {
+            let steps = chain
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    format!(
+                        "{}. After {}: {}",
+                        i + 1,
+                        step_description(s, &ctx.observation),
+                        s.change.trim()
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("\n");
+            format!("These changes already happened to this page, in order:\n{steps}\n")
+        };
+        parts.push(Part::Text(self.fill(
+            "world_model_dreamer",
+            &[("earlier", &earlier), ("description", description)],
+        )));
         vec![Message::user(parts)]
     }
 
@@ -327,9 +450,31 @@ impl Prompts {
         look: impl Into<Look>,
     ) -> Vec<Message> {
         let mut parts = self.prefix("reward_system", ctx, look.into());
-        parts.push(Part::Text(
-            self.fill("reward_user", &[("trajectory", &chain_text(trajectory))]),
-        ));
+        parts.push(Part::Text(self.objective(ctx)));
+        parts.push(Part::Text(self.fill(
+            "reward_user",
+            &[("trajectory", &chain_text(trajectory, &ctx.observation))],
+        )));
+        vec![Message::user(parts)]
+    }
+
+    /// The `rerank` baseline's request: one candidate judged from the
+    /// current page alone, told that nothing predicts its effect.
+    pub fn rerank(
+        &self,
+        ctx: &StepContext,
+        action: &Action,
+        look: impl Into<Look>,
+    ) -> Vec<Message> {
+        let mut parts = self.prefix("rerank_system", ctx, look.into());
+        parts.push(Part::Text(self.objective(ctx)));
+        let target = describe_target(action, &ctx.observation)
+            .map(|t| format!("It acts on {t}."))
+            .unwrap_or_default();
+        parts.push(Part::Text(self.fill(
+            "rerank_user",
+            &[("action", &action.to_string()), ("target", &target)],
+        )));
         vec![Message::user(parts)]
     }
 
@@ -337,6 +482,7 @@ impl Prompts {
     /// asked about the real current page instead of an imagined trajectory.
     pub fn value(&self, ctx: &StepContext, look: impl Into<Look>) -> Vec<Message> {
         let mut parts = self.prefix("reward_system", ctx, look.into());
+        parts.push(Part::Text(self.objective(ctx)));
         parts.push(Part::Text(self.fill("value_user", &[])));
         vec![Message::user(parts)]
     }
@@ -384,21 +530,41 @@ fn image(png: &Png, detail: ImageDetail) -> Part {
     }
 }
 
-/// `1. click [3]\n   predicted: ...` lines.
-pub fn chain_text(chain: &[ImaginedStep]) -> String {
+/// An action the world model is asked about: the candidate, an action of
+/// the real page; or, after the first imagined step, the imagined policy's
+/// sentence naming the operation and the element (the imagined page has no
+/// ids, and an id of the real page may name another element there).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ImaginedAction {
+    Real(Action),
+    Said(String),
+}
+
+/// `1. click [3] (the button "Add to cart")\n   Predicted change: ...` lines.
+pub fn chain_text(chain: &[ImaginedStep], obs: &Observation) -> String {
     chain
         .iter()
         .enumerate()
         .map(|(i, s)| {
+            let action = match describe_target(&s.action, obs).filter(|_| i == 0) {
+                Some(target) => format!("{} ({target})", s.action),
+                None => s.action.to_string(),
+            };
             let change = s.change.trim();
             if change.is_empty() {
-                format!("{}. {}", i + 1, s.action)
+                format!("{}. {action}", i + 1)
             } else {
-                format!("{}. {}\n   Predicted change: {change}", i + 1, s.action)
+                format!("{}. {action}\n   Predicted change: {change}", i + 1)
             }
         })
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// How the Dreamer-7B form words an imagined step: the candidate by its
+/// element on the real page.
+fn step_description(step: &ImaginedStep, obs: &Observation) -> String {
+    action_description(&step.action, obs)
 }
 
 /// `the button "Add to cart"` for an action's element.
@@ -462,13 +628,13 @@ mod tests {
             assert!(!builtin(name).trim().is_empty(), "{name}");
         }
         let p = Prompts::default();
-        let c = p.context(&ctx());
+        let (page, objective) = (p.page(&ctx()), p.objective(&ctx()));
+        assert!(page.contains("[3] [button] [Add to cart]"), "{page}");
         assert!(
-            c.contains("OBJECTIVE: Buy a red hat")
-                && c.contains("1. click [1]")
-                && c.contains("[3] [button] [Add to cart]")
+            objective.contains("OBJECTIVE: Buy a red hat") && objective.contains("1. click [1]"),
+            "{objective}"
         );
-        assert!(!c.contains("{{"));
+        assert!(!page.contains("{{") && !objective.contains("{{"));
     }
 
     #[test]
@@ -477,15 +643,15 @@ mod tests {
         let a = p.world_model(
             &ctx(),
             &[],
-            &Action::Click { id: ElementId(3) },
+            &ImaginedAction::Real(Action::Click { id: ElementId(3) }),
             ImageDetail::Auto,
         );
         let b = p.world_model(
             &ctx(),
             &[],
-            &Action::Scroll {
+            &ImaginedAction::Real(Action::Scroll {
                 direction: crate::domain::ScrollDirection::Down,
-            },
+            }),
             ImageDetail::Auto,
         );
         assert_eq!(a.len(), 1, "one user message, no system message in front");
@@ -493,7 +659,7 @@ mod tests {
         assert_eq!(
             pa[..3],
             pb[..3],
-            "same context text, screenshot and instructions first"
+            "same page text, screenshot and instructions first"
         );
         assert_ne!(pa[3], pb[3], "the action comes last");
         let text = a[0].text();
@@ -504,14 +670,20 @@ mod tests {
     }
 
     #[test]
-    fn every_role_begins_with_the_same_context_and_screenshot() {
+    fn every_role_begins_with_the_same_page_and_screenshot() {
         let (p, c) = (Prompts::default(), ctx());
         let click = Action::Click { id: ElementId(3) };
         let requests = [
             p.policy(&c, &[], ImageDetail::Auto),
             p.refiner(&c, std::slice::from_ref(&click), ImageDetail::Auto),
-            p.world_model(&c, &[], &click, ImageDetail::Auto),
+            p.world_model(
+                &c,
+                &[],
+                &ImaginedAction::Real(click.clone()),
+                ImageDetail::Auto,
+            ),
             p.reward(&c, &[], ImageDetail::Auto),
+            p.rerank(&c, &click, ImageDetail::Auto),
         ];
         for r in &requests {
             assert_eq!(r[0].parts[..2], requests[0][0].parts[..2]);
@@ -535,9 +707,15 @@ mod tests {
         for m in [
             p.policy(&c, &[], look(Sight::TextOnly)),
             p.refiner(&c, std::slice::from_ref(&click), look(Sight::TextOnly)),
-            p.world_model(&c, &[], &click, look(Sight::TextOnly)),
+            p.world_model(
+                &c,
+                &[],
+                &ImaginedAction::Real(click.clone()),
+                look(Sight::TextOnly),
+            ),
             p.reward(&c, &[], look(Sight::TextOnly)),
-            p.world_model_dreamer(&c, "clicking", look(Sight::TextOnly)),
+            p.rerank(&c, &click, look(Sight::TextOnly)),
+            p.world_model_dreamer(&c, &[], "clicking", look(Sight::TextOnly)),
         ] {
             assert!(
                 m[0].parts.iter().all(|part| matches!(part, Part::Text(_))),
@@ -567,7 +745,7 @@ mod tests {
         assert!(m[0].text().contains("Set-of-Mark"), "{}", m[0].text());
         let plain = p.policy(&c, &[], look(Sight::Screenshot));
         assert!(!plain[0].text().contains("Set-of-Mark"));
-        let dreamer = p.world_model_dreamer(&c, "clicking", look(Sight::SetOfMark));
+        let dreamer = p.world_model_dreamer(&c, &[], "clicking", look(Sight::SetOfMark));
         assert!(
             matches!(&dreamer[0].parts[0], Part::Image { png, .. } if png.0.as_slice() == [1, 2]),
             "Dreamer-7B gets the plain screenshot"
@@ -584,7 +762,7 @@ mod tests {
     fn the_dreamer_form_is_one_sentence_with_the_screenshot() {
         let c = ctx();
         let description = action_description(&Action::Click { id: ElementId(3) }, &c.observation);
-        let m = Prompts::default().world_model_dreamer(&c, &description, ImageDetail::Auto);
+        let m = Prompts::default().world_model_dreamer(&c, &[], &description, ImageDetail::Auto);
         assert_eq!(m.len(), 1);
         assert!(matches!(m[0].parts[0], Part::Image { .. }));
         assert_eq!(
@@ -613,5 +791,169 @@ mod tests {
         let p = Prompts::with_overrides(o).unwrap();
         let m = p.reward(&ctx(), &[], ImageDetail::Auto);
         assert!(m[0].text().ends_with("T: "), "{}", m[0].text());
+    }
+
+    /// The default request of each role, as one text.
+    fn rendered(role: &str) -> String {
+        let (p, c) = (Prompts::default(), ctx());
+        let click = Action::Click { id: ElementId(3) };
+        let imagined = [ImaginedStep {
+            action: click.clone(),
+            change: "The cart shows one item.".into(),
+        }];
+        let m = match role {
+            "policy" => p.policy(&c, &[], ImageDetail::Auto),
+            "imagined" => p.policy(&c, &imagined, ImageDetail::Auto),
+            "refiner" => p.refiner(&c, std::slice::from_ref(&click), ImageDetail::Auto),
+            "world_model" => p.world_model(
+                &c,
+                &imagined,
+                &ImaginedAction::Said("click the 'Checkout' link".into()),
+                ImageDetail::Auto,
+            ),
+            "dreamer" => p.world_model_dreamer(&c, &imagined, "clicking", ImageDetail::Auto),
+            "reward" => p.reward(&c, &imagined, ImageDetail::Auto),
+            "rerank" => p.rerank(&c, &click, ImageDetail::Auto),
+            other => panic!("no role {other}"),
+        };
+        m.iter().map(Message::text).collect::<Vec<_>>().join("\n")
+    }
+
+    #[test]
+    fn each_roles_default_prompt_carries_every_instruction_of_the_appendix() {
+        for i in INSTRUCTIONS {
+            // A phrase the code writes (not a template) names its file.
+            assert!(
+                !NAMES.contains(&i.template) || builtin(i.template).contains(i.phrase),
+                "template {} lacks {:?}",
+                i.template,
+                i.phrase
+            );
+            let text = rendered(i.role);
+            assert!(
+                text.contains(i.phrase),
+                "the {} request lacks \"{}\" ({}):\n{text}",
+                i.role,
+                i.phrase,
+                i.rule
+            );
+        }
+        for role in [
+            "policy",
+            "imagined",
+            "refiner",
+            "world_model",
+            "dreamer",
+            "reward",
+            "rerank",
+        ] {
+            assert!(
+                INSTRUCTIONS.iter().any(|i| i.role == role),
+                "{role} has no instruction listed"
+            );
+        }
+    }
+
+    #[test]
+    fn the_readme_fidelity_table_lists_every_instruction() {
+        let readme = include_str!("../../README.md");
+        for i in INSTRUCTIONS {
+            assert!(
+                readme.contains(i.rule),
+                "README's fidelity table lacks the rule {:?}",
+                i.rule
+            );
+        }
+    }
+
+    #[test]
+    fn the_world_model_never_sees_the_task_or_the_real_history() {
+        let c = ctx();
+        for role in ["world_model", "dreamer"] {
+            let text = rendered(role);
+            assert!(
+                !text.contains(&c.task) && !text.contains("OBJECTIVE"),
+                "{role}: {text}"
+            );
+            assert!(
+                !text.contains("PREVIOUS ACTIONS") && !text.contains("1. click [1]"),
+                "{role}: {text}"
+            );
+        }
+        for role in ["policy", "refiner", "reward", "rerank"] {
+            let text = rendered(role);
+            assert!(
+                text.contains("OBJECTIVE: Buy a red hat") && text.contains("1. click [1]"),
+                "{role} sees the objective and the history: {text}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_refiner_is_not_told_to_drop_harmful_actions() {
+        // Dropping "harmful" candidates could drop a purchase the task asks
+        // for; what is risky is the gate's business, not the refiner's.
+        let text = rendered("refiner").to_ascii_lowercase();
+        assert!(!text.contains("harmful"), "{text}");
+    }
+
+    #[test]
+    fn the_page_then_the_instructions_then_what_only_the_role_sees() {
+        let (p, c) = (Prompts::default(), ctx());
+        let m = p.reward(&c, &[], ImageDetail::Auto);
+        let parts = &m[0].parts;
+        let Part::Text(page) = &parts[0] else {
+            panic!("the page comes first: {parts:?}")
+        };
+        assert!(page.starts_with("CURRENT PAGE") && page.contains("http://shop/"));
+        assert!(matches!(parts[1], Part::Image { .. }));
+        assert_eq!(parts[2], Part::Text(builtin("reward_system").to_string()));
+        let Part::Text(tail) = &parts[3] else {
+            panic!("{parts:?}")
+        };
+        assert!(tail.starts_with("OBJECTIVE: Buy a red hat"), "{tail}");
+    }
+
+    #[test]
+    fn an_action_in_words_reaches_the_world_model_as_the_sentence() {
+        let text = rendered("world_model");
+        assert!(text.contains("ACTION: click the 'Checkout' link"), "{text}");
+        assert!(
+            text.contains("EARLIER IMAGINED ACTIONS")
+                && text.contains("1. click [3] (the button \"Add to cart\")")
+                && text.contains("Predicted change: The cart shows one item."),
+            "{text}"
+        );
+        assert!(
+            !text.contains("It acts on"),
+            "no element of the real page: {text}"
+        );
+    }
+
+    #[test]
+    fn the_dreamer_form_gets_the_earlier_predicted_changes() {
+        let text = rendered("dreamer");
+        assert!(
+            text.contains(
+                "1. After clicking on the button \"Add to cart\": The cart shows one item."
+            ) && text
+                .trim_end()
+                .ends_with("Describe what you would see on this page after clicking."),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn rerank_has_a_prompt_of_its_own() {
+        let text = rendered("rerank");
+        assert!(
+            text.contains("PROPOSED ACTION: click [3]")
+                && text.contains("the button \"Add to cart\""),
+            "{text}"
+        );
+        assert!(
+            !text.contains(builtin("reward_system").trim()) && !text.contains("SIMULATED STEPS"),
+            "{text}"
+        );
     }
 }

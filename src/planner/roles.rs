@@ -134,6 +134,23 @@ pub trait Reward: Send + Sync {
     /// `samples` judgements of the real current page, after the actions of
     /// the history: the value function of tree search.
     async fn value(&self, ctx: &StepContext, samples: u32) -> Answer<Vec<ScoreSample>>;
+
+    /// `samples` judgements of one candidate from the current page alone,
+    /// with nothing imagined (the `rerank` baseline). A reward backed by a
+    /// model asks with a prompt of its own; by default the candidate is
+    /// scored as a trajectory of one step with no predicted change.
+    async fn rerank(
+        &self,
+        ctx: &StepContext,
+        action: &Action,
+        samples: u32,
+    ) -> Answer<Vec<ScoreSample>> {
+        let bare = [ImaginedStep {
+            action: action.clone(),
+            change: String::new(),
+        }];
+        self.score(ctx, &bare, samples).await
+    }
 }
 
 /// The four roles a planner needs, and whether they are the offline ones.

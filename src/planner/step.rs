@@ -673,16 +673,13 @@ async fn rerank(
         .filter(|&i| !candidates[i].refined_out)
         .collect();
     let jobs = live.iter().map(|&i| {
-        let steps = vec![ImaginedStep {
-            action: candidates[i].action.clone(),
-            change: String::new(),
-        }];
+        let action = candidates[i].action.clone();
         async move {
             (
                 i,
                 roles
                     .reward
-                    .score(ctx, &steps, settings.samples.max(1))
+                    .rerank(ctx, &action, settings.samples.max(1))
                     .await,
             )
         }
