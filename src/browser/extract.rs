@@ -24,6 +24,9 @@ pub const SCROLL: &str = include_str!("js/scroll.js");
 pub const EFFECTS: &str = include_str!("js/effects.js");
 /// `(show) => count`: Set-of-Mark boxes on or off.
 pub const SOM: &str = include_str!("js/som.js");
+/// `(mark, window) => {ready, idle, timers}`: what the page is still doing
+/// after an action; evaluated in the page's own world, unlike the others.
+pub const SETTLE: &str = include_str!("js/settle.js");
 
 /// What [`EXTRACT`] returns.
 #[derive(Debug, Deserialize)]

@@ -23,7 +23,12 @@ pub struct BrowserOptions {
     pub navigation_timeout: Duration,
     /// Bound on waiting for a page to settle after an action.
     pub settle_timeout: Duration,
-    /// How long the network must be quiet for a page to count as settled.
+    /// How long a page must show nothing an action set off (no DOM change,
+    /// no request of the action's starting or ending, no timer of its
+    /// firing) to count as settled. It only has to bridge the gaps no signal
+    /// covers: a response handled on the next task, a reaction on the next
+    /// frame (17 ms at 60 Hz), a DevTools event in transit on a busy machine;
+    /// requests and timers the action started are waited for on their own.
     pub quiet_period: Duration,
     /// Resolve no host but the loopback ones: saved pages then cannot call
     /// home (their trackers fail at once instead of hanging on a closed
@@ -41,7 +46,7 @@ impl Default for BrowserOptions {
             call_timeout: Duration::from_secs(10),
             navigation_timeout: Duration::from_secs(15),
             settle_timeout: Duration::from_secs(3),
-            quiet_period: Duration::from_millis(300),
+            quiet_period: Duration::from_millis(50),
             local_only: false,
         }
     }

@@ -62,23 +62,29 @@ fn matters(kind: Option<&ResourceType>) -> bool {
 }
 
 impl NetTracker {
-    fn update(&self, f: impl FnOnce(&mut NetState)) {
+    /// Applies `f`; it says whether anything waited for changed (the end of
+    /// an image or a ping does not count as activity).
+    fn update(&self, f: impl FnOnce(&mut NetState) -> bool) {
         // A poisoned lock only means another updater panicked mid-insert;
         // the state is still usable for a heuristic.
         let mut s = self.state.lock().unwrap_or_else(|p| p.into_inner());
-        f(&mut s);
-        s.last_change = Instant::now();
+        if f(&mut s) {
+            s.last_change = Instant::now();
+        }
     }
 
-    /// Quiet: no frame loading or about to navigate, no request in flight but
-    /// stalled ones, and nothing started or ended for `period`, counted from
-    /// `since` at the earliest (the action: activity it is about to cause
-    /// may not have shown yet).
-    pub fn quiet_for(&self, period: Duration, since: Instant) -> bool {
+    /// When the network last changed, if it is idle in the terms of an
+    /// action made at `acted`: no frame loading or about to navigate, and no
+    /// request that started at or after `acted` still in flight (but stalled
+    /// ones). Requests the page had already begun (a prefetch, a long poll)
+    /// are not the action's doing and are not waited for.
+    pub fn idle_since(&self, acted: Instant) -> Option<Instant> {
         let s = self.state.lock().unwrap_or_else(|p| p.into_inner());
-        s.loading.is_empty()
-            && s.last_change.max(since).elapsed() >= period
-            && s.inflight.values().all(|t| t.elapsed() >= STALLED)
+        let busy = !s.loading.is_empty()
+            || s.inflight
+                .values()
+                .any(|t| *t >= acted && t.elapsed() < STALLED);
+        (!busy).then_some(s.last_change)
     }
 }
 
@@ -98,33 +104,33 @@ pub async fn track_network(page: &Page, tracker: Arc<NetTracker>) -> Result<(), 
                     tracing::trace!(url = %e.request.url, "request");
                     if matters(e.r#type.as_ref()) {
                         let id = e.request_id.inner().clone();
-                        tracker.update(|s| { s.inflight.entry(id).or_insert_with(Instant::now); });
+                        tracker.update(|s| { s.inflight.entry(id).or_insert_with(Instant::now); true });
                     }
                 }
                 Some(e) = finished.next() => {
                     let id = e.request_id.inner().clone();
-                    tracker.update(|s| { s.inflight.remove(&id); });
+                    tracker.update(|s| s.inflight.remove(&id).is_some());
                 }
                 Some(e) = failed.next() => {
                     tracing::trace!(error = %e.error_text, "request failed");
                     let id = e.request_id.inner().clone();
-                    tracker.update(|s| { s.inflight.remove(&id); });
+                    tracker.update(|s| s.inflight.remove(&id).is_some());
                 }
                 // A form submission asks to navigate before any request is
                 // sent: from here until the frame stops loading, not quiet.
                 Some(e) = requested.next() => {
                     if e.disposition == ClientNavigationDisposition::CurrentTab {
                         let id = e.frame_id.inner().clone();
-                        tracker.update(|s| { s.loading.insert(id); });
+                        tracker.update(|s| { s.loading.insert(id); true });
                     }
                 }
                 Some(e) = started.next() => {
                     let id = e.frame_id.inner().clone();
-                    tracker.update(|s| { s.loading.insert(id); });
+                    tracker.update(|s| { s.loading.insert(id); true });
                 }
                 Some(e) = stopped.next() => {
                     let id = e.frame_id.inner().clone();
-                    tracker.update(|s| { s.loading.remove(&id); });
+                    tracker.update(|s| s.loading.remove(&id));
                 }
                 else => break,
             }

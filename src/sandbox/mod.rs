@@ -4,6 +4,7 @@
 
 mod classifieds;
 mod forum;
+pub mod lab;
 mod layout;
 pub mod reset;
 mod seed;

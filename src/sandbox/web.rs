@@ -419,6 +419,7 @@ pub fn finish<A: SiteApp>(app: Arc<A>, routes: Router<Arc<A>>) -> Router {
         .route("/__state", get(state::<A>))
         .route("/static/style.css", get(stylesheet::<A>))
         .route("/static/site.js", get(script))
+        .merge(super::lab::routes())
         .fallback(not_found)
         .layer(from_fn_with_state(app.clone(), render_errors::<A>))
         .layer(DefaultBodyLimit::max(BODY_LIMIT))
