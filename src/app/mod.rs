@@ -5,6 +5,7 @@
 
 pub mod keymap;
 pub mod layout;
+pub mod pick;
 pub mod picture;
 pub mod replay;
 pub mod state;
@@ -12,14 +13,15 @@ pub mod state;
 use ratatui_textarea::{Input, Key};
 
 pub use keymap::{Command, Keymap};
+pub use pick::{Judgement, Pick};
 pub use state::{
-    Config, DetailTab, EditPurpose, Editor, Overlay, Pane, Phase, ReplayCursor, State,
+    Config, ConfirmPick, DetailTab, EditPurpose, Editor, Overlay, Pane, Phase, ReplayCursor, State,
 };
 
-use crate::domain::{Action, DecidedBy};
+use crate::domain::{Action, ActionEffects, DecidedBy};
 use crate::planner::PlanEvent;
-use crate::planner::decide::{Decision, HaltStatus, Proposed, planner_reason};
-use crate::planner::gate::{self, Autonomy, GateVerdict};
+use crate::planner::decide::{Decision, HaltStatus, Proposed, planner_reason, unvalued};
+use crate::planner::gate::{Autonomy, GateVerdict};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MouseKind {
@@ -35,10 +37,18 @@ pub enum Msg {
         step: u32,
         event: PlanEvent,
     },
-    /// The decider asks what step `step` executes.
+    /// The decider asks what step `step` executes, with what each
+    /// candidate's action triggers (index-aligned with the candidates).
     Asked {
         step: u32,
         proposed: Option<Proposed>,
+        effects: Vec<ActionEffects>,
+    },
+    /// What the pick holding `ticket` triggers, as the browser read it.
+    Assessed {
+        step: u32,
+        ticket: u32,
+        effects: ActionEffects,
     },
     /// The decider finished deepening step `step` (expand or resimulate);
     /// the planner's proposal after it.
@@ -81,6 +91,13 @@ pub enum Effect {
         only: Option<usize>,
         samples: u32,
     },
+    /// Ask the browser what `action` (a person's pick no candidate's effects
+    /// cover) triggers; the answer comes back as `Msg::Assessed`.
+    Assess {
+        step: u32,
+        ticket: u32,
+        action: Action,
+    },
     /// Replay: show recorded step `step` (the runtime rebuilds the state
     /// from the journal up to the end of that step).
     ShowStep {
@@ -96,7 +113,36 @@ pub fn update(state: &mut State, msg: Msg) -> Vec<Effect> {
             state.apply(step, event);
             Vec::new()
         }
-        Msg::Asked { step, proposed } => asked(state, step, proposed),
+        Msg::Asked {
+            step,
+            proposed,
+            effects,
+        } => asked(state, step, proposed, effects),
+        Msg::Assessed {
+            step,
+            ticket,
+            effects,
+        } => {
+            let waiting = match &mut state.asking {
+                Some(a) if a.step == step && state.phase == Phase::Checking => {
+                    match a.checking.take() {
+                        Some((t, pick)) if t == ticket => Some(pick),
+                        other => {
+                            a.checking = other;
+                            None
+                        }
+                    }
+                }
+                _ => None,
+            };
+            match waiting {
+                Some(pick) => {
+                    state.phase = Phase::Asking;
+                    judge_pick(state, pick, Some(&effects))
+                }
+                None => Vec::new(),
+            }
+        }
         Msg::WorkDone { step, proposed } => {
             if step == state.step && matches!(state.phase, Phase::Expanding | Phase::Resimulating) {
                 // The person asked for the work, so the person decides after it.
@@ -152,11 +198,17 @@ fn must_ask(state: &State, proposed: &Option<Proposed>) -> bool {
         )
 }
 
-fn asked(state: &mut State, step: u32, proposed: Option<Proposed>) -> Vec<Effect> {
+fn asked(
+    state: &mut State,
+    step: u32,
+    proposed: Option<Proposed>,
+    effects: Vec<ActionEffects>,
+) -> Vec<Effect> {
     if step != state.step || state.config.read_only {
         return Vec::new();
     }
     state.phase = Phase::Asking;
+    state.judge_candidates(&effects);
     if let Some(p) = &proposed {
         state.ui.selected = p.index;
         state.follow_selection();
@@ -171,15 +223,24 @@ fn asked(state: &mut State, step: u32, proposed: Option<Proposed>) -> Vec<Effect
         }
     }
     let auto = !must_ask(state, &proposed);
-    state.asking = Some(state::Asking { step, proposed });
-    if auto { approve(state) } else { Vec::new() }
+    state.asking = Some(state::Asking {
+        step,
+        proposed,
+        effects,
+        checking: None,
+    });
+    if auto {
+        approve(state, false)
+    } else {
+        Vec::new()
+    }
 }
 
 fn deciding(state: &State) -> bool {
     state.asking.is_some()
         && matches!(
             state.phase,
-            Phase::Asking | Phase::Expanding | Phase::Resimulating
+            Phase::Asking | Phase::Expanding | Phase::Resimulating | Phase::Checking
         )
 }
 
@@ -196,74 +257,140 @@ fn decide(state: &mut State, decision: Decision) -> Vec<Effect> {
     }]
 }
 
-/// Executes `action` unless the gate refuses it outright (that would end the run).
-fn execute(
-    state: &mut State,
-    action: Action,
-    decided_by: DecidedBy,
-    reason: String,
-) -> Vec<Effect> {
-    if let Some(obs) = &state.observation {
-        let index = state.candidates.iter().position(|c| c.action == action);
-        if let GateVerdict::Refuse { reason } =
-            // The run loop judges the pick again with what it triggers on the page.
-            gate::assess(
-                &action,
-                obs,
-                None,
-                &state.candidates,
-                index,
-                &state.config.policy,
-            )
-        {
+/// Carries out a person's pick as the gate would: one whose effects depend
+/// on the page and are not known yet waits for the browser's account of
+/// them; then it is judged.
+fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
+    let Some(asking) = state.asking.as_mut() else {
+        return Vec::new();
+    };
+    let index = state
+        .candidates
+        .iter()
+        .position(|c| c.action == pick.action);
+    let known = index.and_then(|i| asking.effects.get(i)).cloned();
+    if known.is_none() && pick::reads_page(&pick.action) {
+        state.tickets += 1;
+        let (step, ticket, action) = (asking.step, state.tickets, pick.action.clone());
+        asking.checking = Some((ticket, pick));
+        state.phase = Phase::Checking;
+        state.ui.overlay = None;
+        return vec![Effect::Assess {
+            step,
+            ticket,
+            action,
+        }];
+    }
+    judge_pick(state, pick, known.as_ref())
+}
+
+/// The gate's judgement on a pick, as the run loop will judge it again
+/// before executing: a refused pick stays in the question with its reason
+/// (the run loop would end the run on it), a risky one waits for the
+/// person's yes unless they gave it already, the rest is executed.
+fn judge_pick(state: &mut State, pick: Pick, effects: Option<&ActionEffects>) -> Vec<Effect> {
+    let judgement = match &state.observation {
+        Some(obs) => pick::judge(&pick.action, obs, effects, &state.config.policy),
+        None => Judgement::Clear,
+    };
+    match judgement {
+        Judgement::Refused(reason) => {
             let text = format!("refused: {reason}; pick another");
-            if let Some(Overlay::Editor(editor)) = &mut state.ui.overlay {
-                editor.error = Some(text);
-            } else {
-                state.notice(text);
+            if pick.edited {
+                let mut editor = Editor::new(EditPurpose::Action, &pick.action.to_string());
+                editor.error = Some(text.clone());
+                state.ui.overlay = Some(Overlay::Editor(Box::new(editor)));
             }
-            return Vec::new();
+            state.notice(text);
+            Vec::new()
         }
+        Judgement::Risky(reasons) if !pick.confirmed => {
+            state.ui.overlay = Some(Overlay::ConfirmPick(Box::new(ConfirmPick {
+                pick,
+                reasons,
+            })));
+            Vec::new()
+        }
+        _ => decide(
+            state,
+            Decision::Execute {
+                action: pick.action,
+                decided_by: pick.decided_by,
+                reason: pick.reason,
+            },
+        ),
+    }
+}
+
+/// The person's answer to a risky pick: `y` or Enter executes it, anything
+/// else leaves the question open.
+fn confirm_pick(state: &mut State, confirm: ConfirmPick, input: &Input) -> Vec<Effect> {
+    let ConfirmPick { pick, reasons } = confirm;
+    if !deciding(state) {
+        return Vec::new();
+    }
+    if !matches!(input.key, Key::Char('y') | Key::Enter) {
+        state.notice(format!("not executed: {}; choose again", pick.action));
+        return Vec::new();
     }
     decide(
         state,
         Decision::Execute {
-            action,
-            decided_by,
-            reason,
+            action: pick.action,
+            decided_by: pick.decided_by,
+            reason: format!("{}, confirming: {}", pick.reason, reasons.join("; ")),
         },
     )
 }
 
-fn approve(state: &mut State) -> Vec<Effect> {
+/// Approves the selected candidate; `by_person` when a person pressed the
+/// key (not when the gate let the proposal through on its own).
+fn approve(state: &mut State, by_person: bool) -> Vec<Effect> {
     let Some(candidate) = state.selected().cloned() else {
         state.notice("no candidate to approve: override (edit), skip or stop");
         return Vec::new();
     };
     let proposed = state.asking.as_ref().and_then(|a| a.proposed.clone());
-    let (decided_by, reason) = match proposed {
+    let pick = match proposed {
         Some(p) if p.index == state.ui.selected => {
-            let by = if state.autonomy() == Autonomy::Manual || state.paused {
+            // With no value the planner had nothing to go on but the prior:
+            // a person's yes is then what decides the step, not the planner.
+            let blind = unvalued(&state.candidates, &state.config.settings);
+            let by = if by_person
+                && (state.autonomy() == Autonomy::Manual || state.paused || blind.is_some())
+            {
                 DecidedBy::Human
             } else {
                 p.decided_by
             };
-            let reason = if by == DecidedBy::Human {
-                format!(
-                    "a person approved the planner's choice ({})",
-                    planner_reason(&candidate, p.decided_by)
-                )
-            } else {
-                planner_reason(&candidate, p.decided_by)
+            let planner = planner_reason(&candidate, p.decided_by);
+            let reason = match (by, blind) {
+                (DecidedBy::Human, Some(why)) => {
+                    format!("a person approved a step with no value ({why}; {planner})")
+                }
+                (DecidedBy::Human, None) => {
+                    format!("a person approved the planner's choice ({planner})")
+                }
+                _ => planner,
             };
-            (by, reason)
+            Pick {
+                action: candidate.action,
+                decided_by: by,
+                reason,
+                // The question named the gate's reasons; approving answers them.
+                confirmed: true,
+                edited: false,
+            }
         }
-        _ => (
-            DecidedBy::Human,
-            "a person picked another candidate".to_string(),
-        ),
+        _ => Pick {
+            action: candidate.action,
+            decided_by: DecidedBy::Human,
+            reason: "a person picked another candidate".to_string(),
+            confirmed: false,
+            edited: false,
+        },
     };
-    execute(state, candidate.action, decided_by, reason)
+    carry_out(state, pick)
 }
 
 fn open_editor(state: &mut State, purpose: EditPurpose, initial: &str) {
@@ -280,6 +407,7 @@ fn key(state: &mut State, input: Input) -> Vec<Effect> {
             return if yes { quit_now(state) } else { Vec::new() };
         }
         Some(Overlay::Editor(editor)) => return edit(state, editor, input),
+        Some(Overlay::ConfirmPick(confirm)) => return confirm_pick(state, *confirm, &input),
         None => {}
     }
     let Some(command) = state.config.keymap.command(&input) else {
@@ -323,7 +451,7 @@ fn run_command(state: &mut State, command: Command) -> Vec<Effect> {
     match command {
         Command::Approve => {
             if requires_question(state) {
-                return approve(state);
+                return approve(state, true);
             }
         }
         Command::Override => {
@@ -388,7 +516,7 @@ fn run_command(state: &mut State, command: Command) -> Vec<Effect> {
                 if !must_ask(state, &proposed)
                     && proposed.as_ref().map(|p| p.index) == Some(state.ui.selected)
                 {
-                    return approve(state);
+                    return approve(state, false);
                 }
             }
         }
@@ -533,30 +661,31 @@ fn submit(state: &mut State, mut editor: Box<Editor>) -> Vec<Effect> {
             Vec::new()
         }
         EditPurpose::Action => match Action::parse(&text) {
-            Ok(action) => {
-                state.ui.overlay = Some(Overlay::Editor(editor));
-                let effects = execute(
-                    state,
+            Ok(action) => carry_out(
+                state,
+                Pick {
                     action,
-                    DecidedBy::Human,
-                    "a person edited the action".into(),
-                );
-                if !effects.is_empty() {
-                    state.ui.overlay = None;
-                }
-                effects
-            }
+                    decided_by: DecidedBy::Human,
+                    reason: "a person edited the action".into(),
+                    confirmed: false,
+                    edited: true,
+                },
+            ),
             Err(e) => {
                 editor.error = Some(e.to_string());
                 state.ui.overlay = Some(Overlay::Editor(editor));
                 Vec::new()
             }
         },
-        EditPurpose::Answer => execute(
+        EditPurpose::Answer => carry_out(
             state,
-            Action::Stop { answer: text },
-            DecidedBy::Human,
-            "a person stopped the run with an answer".into(),
+            Pick {
+                action: Action::Stop { answer: text },
+                decided_by: DecidedBy::Human,
+                reason: "a person stopped the run with an answer".into(),
+                confirmed: false,
+                edited: false,
+            },
         ),
         EditPurpose::JumpStep => {
             let last = state.replay.map_or(0, |c| c.last);

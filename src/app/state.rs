@@ -6,10 +6,13 @@ use std::sync::Arc;
 use ratatui_textarea::TextArea;
 
 use super::keymap::Keymap;
+use super::pick::{self, Judgement, Pick};
 use super::picture::{self, Picture};
-use crate::domain::{Candidate, DecidedBy, Observation, Screenshot, Trajectory, TrajectoryState};
+use crate::domain::{
+    ActionEffects, Candidate, DecidedBy, Observation, Screenshot, Trajectory, TrajectoryState,
+};
 use crate::planner::decide::Proposed;
-use crate::planner::gate::{self, Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GatePolicy};
 use crate::planner::report::{Comparison, LlmTotals, RunSummary};
 use crate::planner::{CallRecord, PlanEvent, RoleNames, Settings};
 
@@ -36,6 +39,8 @@ pub enum Phase {
     /// The decider deepens the plan at the person's request.
     Expanding,
     Resimulating,
+    /// The browser tells what a person's pick triggers before it is judged.
+    Checking,
     /// Executing the decision, then observing the next page.
     Executing,
     Ended,
@@ -97,6 +102,15 @@ pub enum Overlay {
     Editor(Box<Editor>),
     /// Quitting while calls run: asked once.
     ConfirmQuit,
+    /// A person's risky pick waits for their yes.
+    ConfirmPick(Box<ConfirmPick>),
+}
+
+/// A pick the gate would let through only with a person's explicit yes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfirmPick {
+    pub pick: Pick,
+    pub reasons: Vec<String>,
 }
 
 /// The decider's open question.
@@ -104,6 +118,13 @@ pub enum Overlay {
 pub struct Asking {
     pub step: u32,
     pub proposed: Option<Proposed>,
+    /// What each candidate's action triggers, as the browser said when the
+    /// question was asked (index-aligned with `State::candidates`; empty when
+    /// the decider could not tell).
+    pub effects: Vec<ActionEffects>,
+    /// A pick waiting for the browser to say what it triggers, with the
+    /// ticket its answer carries.
+    pub checking: Option<(u32, Pick)>,
 }
 
 /// What the person looks at: selection, scrolling, panes.
@@ -142,8 +163,12 @@ pub struct State {
     pub observation: Option<Arc<Observation>>,
     pub picture: Option<Arc<Picture>>,
     pub candidates: Vec<Candidate>,
-    /// Why each candidate is risky (the gate's words), by candidate index.
-    pub risks: Vec<Vec<String>>,
+    /// What the gate makes of each candidate, by candidate index: by labels
+    /// while the step is planned, by what it triggers once the question
+    /// brings the browser's account of its effects.
+    pub judgements: Vec<Judgement>,
+    /// The last ticket handed to a pick whose effects were asked for.
+    pub tickets: u32,
     pub proposal_samples: usize,
     pub unreadable: usize,
     pub chosen: Option<(usize, DecidedBy)>,
@@ -184,7 +209,8 @@ impl State {
             observation: None,
             picture: None,
             candidates: Vec::new(),
-            risks: Vec::new(),
+            judgements: Vec::new(),
+            tickets: 0,
             proposal_samples: 0,
             unreadable: 0,
             chosen: None,
@@ -246,6 +272,7 @@ impl State {
                     | Phase::Planning
                     | Phase::Expanding
                     | Phase::Resimulating
+                    | Phase::Checking
                     | Phase::Executing
             )
     }
@@ -355,14 +382,8 @@ impl State {
                 samples,
                 unreadable,
             } => {
-                self.risks = match &self.observation {
-                    Some(obs) => candidates
-                        .iter()
-                        .map(|c| gate::risks(&c.action, obs, &self.config.policy))
-                        .collect(),
-                    None => vec![Vec::new(); candidates.len()],
-                };
                 self.candidates = candidates;
+                self.judge_candidates(&[]);
                 self.proposal_samples = samples;
                 self.unreadable = unreadable;
                 self.ui.selected = self.order().first().copied().unwrap_or(0);
@@ -539,10 +560,14 @@ impl State {
     fn observed(&mut self, step: u32, observation: Box<Observation>) {
         self.step = step;
         self.phase = Phase::Planning;
+        // A risky pick waiting for a yes belonged to the page that is gone.
+        if matches!(self.ui.overlay, Some(Overlay::ConfirmPick(_))) {
+            self.ui.overlay = None;
+        }
         self.observation = Some(Arc::from(observation));
         self.refresh_picture();
         self.candidates.clear();
-        self.risks.clear();
+        self.judgements.clear();
         self.chosen = None;
         self.asking = None;
         self.calls.clear();
@@ -552,6 +577,20 @@ impl State {
         self.ui.call = 0;
         self.ui.detail_scroll = 0;
         self.refilter();
+    }
+
+    /// Judges every candidate with what its action triggers (`effects`,
+    /// index-aligned; a candidate without one is judged by its labels).
+    pub fn judge_candidates(&mut self, effects: &[ActionEffects]) {
+        self.judgements = match &self.observation {
+            Some(obs) => self
+                .candidates
+                .iter()
+                .enumerate()
+                .map(|(i, c)| pick::judge(&c.action, obs, effects.get(i), &self.config.policy))
+                .collect(),
+            None => vec![Judgement::Clear; self.candidates.len()],
+        };
     }
 
     /// Scrolls the element list to the element the selected candidate acts on.

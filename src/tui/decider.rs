@@ -1,12 +1,18 @@
 //! The person's side of the decision seam: the agent task asks through this
 //! decider, which forwards the question to the UI loop and waits for the
 //! answer. While waiting it deepens the plan when asked (expand depth,
-//! resimulate); a decision that arrives meanwhile cancels that work.
+//! resimulate), and reads what a person's pick triggers on the page, so the
+//! inspector judges it as the gate will; a decision that arrives meanwhile
+//! cancels deeper work.
+
+use std::sync::Arc;
 
 use async_trait::async_trait;
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
 
 use crate::app::Msg;
+use crate::browser::Browser;
+use crate::domain::{Action, ActionEffects};
 use crate::planner::PlanEvent;
 use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, propose, unvalued};
 use crate::planner::expand_depth;
@@ -28,12 +34,42 @@ pub enum Order {
         only: Option<usize>,
         samples: u32,
     },
+    /// What `action` triggers on the page, answered as `Msg::Assessed`.
+    Assess {
+        step: u32,
+        ticket: u32,
+        action: Action,
+    },
 }
 
 pub struct PersonDecider {
     pub ui: UnboundedSender<Msg>,
     pub orders: UnboundedReceiver<Order>,
     pub events: UnboundedSender<PlanEvent>,
+    /// The run's browser, asked only while the run loop waits for a
+    /// decision (it does nothing with the page meanwhile).
+    pub browser: Arc<dyn Browser>,
+}
+
+impl PersonDecider {
+    /// Tells the inspector what `action` triggers; a browser that cannot
+    /// say leaves its reason, which the gate counts against the action.
+    async fn assess(&self, step: u32, ticket: u32, action: &Action) -> bool {
+        let effects = match self.browser.effects(action).await {
+            Ok(e) => e,
+            Err(e) => {
+                tracing::warn!("reading what a person's `{action}` triggers: {e}");
+                ActionEffects::unreadable(e.to_string())
+            }
+        };
+        self.ui
+            .send(Msg::Assessed {
+                step,
+                ticket,
+                effects,
+            })
+            .is_ok()
+    }
 }
 
 fn quit() -> Decision {
@@ -52,18 +88,35 @@ impl Decider for PersonDecider {
             .send(Msg::Asked {
                 step,
                 proposed: point.proposed.clone(),
+                effects: point.effects.to_vec(),
             })
             .is_err()
         {
             return quit();
         }
+        // An order that arrived while deeper work ran, to carry out next.
+        let mut next: Option<Order> = None;
         loop {
-            let Some(order) = self.orders.recv().await else {
-                return quit();
+            let order = match next.take() {
+                Some(o) => o,
+                None => match self.orders.recv().await {
+                    Some(o) => o,
+                    None => return quit(),
+                },
             };
             let events = Some(self.events.clone());
             match order {
                 Order::Decide { step: s, decision } if s == step => return decision,
+                Order::Assess {
+                    step: s,
+                    ticket,
+                    action,
+                } if s == step => {
+                    if !self.assess(step, ticket, &action).await {
+                        return quit();
+                    }
+                    continue;
+                }
                 Order::Expand { step: s, only } if s == step => {
                     let work = expand_depth(
                         point.roles,
@@ -78,7 +131,10 @@ impl Decider for PersonDecider {
                         order = self.orders.recv() => match order {
                             Some(Order::Decide { step: s, decision }) if s == step => return decision,
                             None => return quit(),
-                            // Anything else while working: the work is dropped (cancelled).
+                            // A pick while working: the work is dropped (cancelled)
+                            // and the pick's effects read.
+                            Some(o @ Order::Assess { .. }) => next = Some(o),
+                            // Anything else while working: the work is dropped.
                             Some(_) => {}
                         },
                     }
@@ -95,6 +151,7 @@ impl Decider for PersonDecider {
                         order = self.orders.recv() => match order {
                             Some(Order::Decide { step: s, decision }) if s == step => return decision,
                             None => return quit(),
+                            Some(o @ Order::Assess { .. }) => next = Some(o),
                             Some(_) => {}
                         },
                     }

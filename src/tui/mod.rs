@@ -83,6 +83,7 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
             ui: ui_tx.clone(),
             orders: order_rx,
             events: ev_tx.clone(),
+            browser: browser.clone(),
         };
         tokio::spawn(async move {
             run_with(
@@ -170,6 +171,15 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                         }
                     }
                     Effect::Expand { step, only } => Order::Expand { step, only },
+                    Effect::Assess {
+                        step,
+                        ticket,
+                        action,
+                    } => Order::Assess {
+                        step,
+                        ticket,
+                        action: tagger.unmask_action(action),
+                    },
                     // Only a replay steps through recorded steps.
                     Effect::ShowStep { .. } => continue,
                     Effect::Resimulate {
@@ -337,16 +347,20 @@ impl Tagger {
                 decided_by,
                 reason,
             } => Decision::Execute {
-                action: self
-                    .originals
-                    .get(&action.to_string())
-                    .cloned()
-                    .unwrap_or(action),
+                action: self.unmask_action(action),
                 decided_by,
                 reason,
             },
             other => other,
         }
+    }
+
+    /// A candidate action as it was proposed, when the person saw it masked.
+    fn unmask_action(&self, action: crate::domain::Action) -> crate::domain::Action {
+        self.originals
+            .get(&action.to_string())
+            .cloned()
+            .unwrap_or(action)
     }
 
     /// Tags every event already waiting, in order, onto `batch`.
@@ -362,9 +376,24 @@ impl Tagger {
 /// which executes a pick by its index.
 fn mask_question(masker: &Masker, msg: Msg) -> Msg {
     match msg {
-        Msg::Asked { step, proposed } => Msg::Asked {
+        Msg::Asked {
+            step,
+            proposed,
+            effects,
+        } => Msg::Asked {
             step,
             proposed: proposed.map(|p| masker.mask(&p).unwrap_or(p)),
+            // Effects name fields and addresses, which may hold secrets too.
+            effects: masker.mask(&effects).unwrap_or(effects),
+        },
+        Msg::Assessed {
+            step,
+            ticket,
+            effects,
+        } => Msg::Assessed {
+            step,
+            ticket,
+            effects: masker.mask(&effects).unwrap_or(effects),
         },
         Msg::WorkDone { step, proposed } => Msg::WorkDone {
             step,

@@ -376,3 +376,60 @@ fn a_failed_model_call_is_shown_failed_with_its_requests() {
         "{screen}"
     );
 }
+
+#[test]
+fn a_candidate_flagged_by_what_it_triggers_shows_why() {
+    use crate::app::tests::ask_with_a_hidden_order;
+    use crate::planner::gate::GateVerdict;
+    let mut state = planned(Autonomy::Manual);
+    update(
+        &mut state,
+        ask_with_a_hidden_order(GateVerdict::Ask {
+            reasons: vec!["manual autonomy asks before every action".into()],
+        }),
+    );
+    update(&mut state, key('j'));
+    insta::assert_snapshot!(screen(&state, 120, 40));
+}
+
+#[test]
+fn a_risky_edit_asks_for_a_yes() {
+    use crate::app::tests::{edit_action, places_the_order};
+    let mut state = asking(Autonomy::Guarded);
+    let effects = edit_action(&mut state, "type [1] [12345] [1]");
+    let [crate::app::Effect::Assess { ticket, .. }] = effects.as_slice() else {
+        panic!("{effects:?}")
+    };
+    update(
+        &mut state,
+        Msg::Assessed {
+            step: 1,
+            ticket: *ticket,
+            effects: places_the_order(),
+        },
+    );
+    insta::assert_snapshot!(screen(&state, 100, 32));
+}
+
+#[test]
+fn a_refused_edit_opens_again_with_the_reason() {
+    use crate::app::tests::edit_action;
+    use crate::domain::ActionEffects;
+    let mut state = asking(Autonomy::Guarded);
+    let effects = edit_action(&mut state, "press [Enter]");
+    let [crate::app::Effect::Assess { ticket, .. }] = effects.as_slice() else {
+        panic!("{effects:?}")
+    };
+    update(
+        &mut state,
+        Msg::Assessed {
+            step: 1,
+            ticket: *ticket,
+            effects: ActionEffects {
+                navigates_to: Some("javascript:alert(1)".into()),
+                ..ActionEffects::default()
+            },
+        },
+    );
+    insta::assert_snapshot!(screen(&state, 100, 32));
+}

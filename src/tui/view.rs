@@ -12,7 +12,7 @@ use super::highlight::Highlighter;
 use super::theme::Theme;
 use crate::app::layout::{self, Areas};
 use crate::app::state::Asking;
-use crate::app::{Command, DetailTab, EditPurpose, Overlay, Pane, Phase, State};
+use crate::app::{Command, DetailTab, EditPurpose, Judgement, Overlay, Pane, Phase, State};
 use crate::domain::{Candidate, Trajectory, TrajectoryState, Verdict};
 use crate::planner::gate::{Autonomy, GateVerdict};
 
@@ -43,6 +43,7 @@ pub fn render(frame: &mut Frame, state: &State, look: &Look) {
         Some(Overlay::Help) => help(frame, state, look),
         Some(Overlay::Editor(editor)) => editor_box(frame, state, look, editor, &areas),
         Some(Overlay::ConfirmQuit) => confirm_quit(frame, look),
+        Some(Overlay::ConfirmPick(confirm)) => confirm_pick(frame, look, confirm),
         None => {}
     }
 }
@@ -250,7 +251,7 @@ fn candidates(frame: &mut Frame, state: &State, look: &Look, areas: &Areas) {
             let c = &state.candidates[i];
             let value = c.value();
             let (st, st_style) = candidate_state(state, c);
-            let risky = state.risks.get(i).is_some_and(|r| !r.is_empty());
+            let judgement = state.judgements.get(i).cloned().unwrap_or_default();
             let mark = if chosen == Some(i) { "*" } else { " " };
             let mut cells = vec![
                 Cell::from(format!("{mark}{}", c.action)),
@@ -271,10 +272,10 @@ fn candidates(frame: &mut Frame, state: &State, look: &Look, areas: &Areas) {
                 cells.push(Cell::from(format!("{:>4.0}%", c.prior * 100.0)));
             }
             cells.push(Cell::from(Span::styled(st, st_style)));
-            cells.push(Cell::from(if risky {
-                Span::styled("!", t.bad())
-            } else {
-                Span::raw(" ")
+            cells.push(Cell::from(match judgement {
+                Judgement::Clear => Span::raw(" "),
+                Judgement::Risky(_) => Span::styled("!", t.bad()),
+                Judgement::Refused(_) => Span::styled("✗", t.bad()),
             }));
             let style = if i == state.ui.selected {
                 t.selected()
@@ -444,11 +445,15 @@ fn trajectory_tree(state: &State, look: &Look) -> Text<'static> {
             t.value(value),
         ),
     ])];
-    if let Some(risks) = state.risks.get(state.ui.selected).filter(|r| !r.is_empty()) {
-        out.push(Line::styled(
+    match state.judgements.get(state.ui.selected) {
+        Some(Judgement::Risky(risks)) => out.push(Line::styled(
             format!("! risky: {}", risks.join("; ")),
             t.bad(),
-        ));
+        )),
+        Some(Judgement::Refused(reason)) => {
+            out.push(Line::styled(format!("✗ refused: {reason}"), t.bad()))
+        }
+        _ => {}
     }
     if let Some(Asking {
         proposed: Some(p), ..
@@ -659,6 +664,7 @@ fn phase_text(state: &State) -> String {
             });
             format!("simulating {done}/{total}")
         }
+        Phase::Checking => "reading what your pick triggers".into(),
         Phase::Asking => "waiting for you".into(),
         Phase::Expanding => "expanding depth".into(),
         Phase::Resimulating => "resimulating".into(),
@@ -914,6 +920,37 @@ fn editor_box(
             error,
         );
     }
+/// A person's risky pick: what the gate says it may do, and the yes it needs.
+fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app::ConfirmPick) {
+    let t = look.theme;
+    let screen = frame.area();
+    let w = screen.width.saturating_sub(4).min(72);
+    let per_row = usize::from(w.saturating_sub(2)).max(1);
+    let mut lines = vec![Line::styled(confirm.pick.action.to_string(), t.accent())];
+    for r in &confirm.reasons {
+        lines.push(Line::styled(format!("! {r}"), t.bad()));
+    }
+    lines.push(Line::styled(
+        "Execute it anyway? (y or enter: execute, any other key: choose again)",
+        t.warn(),
+    ));
+    let rows: usize = lines
+        .iter()
+        .map(|l| l.width().div_ceil(per_row).max(1))
+        .sum();
+    let height = (rows as u16 + 2).min(screen.height);
+    let area = centered(screen, w, height);
+    frame.render_widget(Clear, area);
+    frame.render_widget(
+        Paragraph::new(lines).wrap(Wrap { trim: true }).block(
+            Block::bordered()
+                .border_style(t.border(true))
+                .title(" Risky action: confirm "),
+        ),
+        area,
+    );
+}
+
     let _ = state;
 }
 
