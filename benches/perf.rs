@@ -753,6 +753,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
     }
     };
     let change = "State changes: the page navigates to the product list filtered by red; a size selector appears; the cart count stays 0.".to_string();
+        counts_zero: false,
     let prompt = "x".repeat(3000);
     for step in 1..=1000u32 {
         let actions: Vec<Action> = (1..=5)
@@ -884,6 +885,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
             executed: true,
             error: None,
             timing_ms: StepTiming {
+            target: None,
                 observe: 50,
                 plan: 3000,
                 execute: 200,
@@ -1005,6 +1007,7 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
         .map(|c| Candidate {
             action: Action::Click {
                 id: ElementId(c * 97 + 1),
+        counts_zero: false,
             },
             count: 50 - c,
             prior: f64::from(50 - c) / 1275.0,

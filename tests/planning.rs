@@ -319,10 +319,10 @@ async fn expanding_depth_extends_identical_trajectories_together_and_rescores_th
 }
 
 #[tokio::test]
-async fn reactive_picks_the_most_frequent_and_simulates_nothing() {
+async fn reactive_vote_picks_the_most_frequent_and_simulates_nothing() {
     let server = ScriptedServer::start(script()).await.unwrap();
     let settings = Settings {
-        planner: PlannerKind::Reactive,
+        planner: PlannerKind::ReactiveVote,
         ..Settings::default()
     };
     let plan = plan_step(&roles(&server), &settings, &ctx(), None)

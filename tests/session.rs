@@ -113,6 +113,7 @@ fn candidate(action: Action, value: f64, change: &str) -> CandidateReport {
                 on_track: Some(false),
                 reasoning: "because".into(),
             }],
+                counts_zero: false,
             state: TrajectoryState::Scored,
             error: None,
         }],
@@ -147,6 +148,7 @@ fn craft_session(parent: &Path, task: &str, decided_by: DecidedBy) -> PathBuf {
         ],
         chosen: Some(click(1)),
         decided_by: Some(decided_by),
+        target: None,
         gate: Some(GateVerdict::Execute),
         executed: true,
         error: None,
@@ -429,6 +431,7 @@ async fn a_typed_password_never_reaches_the_session() {
             samples: 1,
             horizon: 1,
         },
+            ..Settings::default()
         gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 1,
     };
@@ -920,6 +923,7 @@ async fn record_the_example_session() {
     let recording = spawn_recorder(recorder, rx);
     let summary = run_with(
         &browser,
+            ..Settings::default()
         &roles,
         &config,
         &mut GateDecider,

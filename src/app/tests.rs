@@ -19,6 +19,7 @@ pub fn config(autonomy: Autonomy) -> Config {
             sims: 2,
             samples: 2,
             horizon: 1,
+            ..Settings::default()
         },
         models: RoleNames {
             policy: "offline".into(),
@@ -79,6 +80,7 @@ fn sample(success: bool) -> ScoreSample {
         }),
         on_track: Some(!success),
         reasoning: "the product page is what the task asks for".into(),
+        counts_zero: false,
     }
 }
 

@@ -60,7 +60,7 @@ struct BenchRunArgs {
     /// A folder of task files (*.json); without it the built-in suite.
     #[arg(long, value_name = "DIR")]
     suite: Option<PathBuf>,
-    /// Planners, comma-separated: dreamer, reactive, rerank, no-refine, tree.
+    /// Planners, comma-separated: dreamer, reactive, reactive-vote, rerank, no-refine, tree.
     #[arg(long, value_delimiter = ',', default_value = "dreamer,reactive")]
     planner: Vec<String>,
     /// Per-role models (DESIGN §4). Without it: OPENAI_API_KEY if set, else offline.
@@ -117,7 +117,7 @@ impl Planner {
         }
         PlannerKind::from_str(text, true).map(Planner::Run).map_err(|_| {
             anyhow::anyhow!(
-                "`{text}` is not a planner; choose from dreamer, reactive, rerank, no-refine, tree"
+                "`{text}` is not a planner; choose from dreamer, reactive, reactive-vote, rerank, no-refine, tree"
             )
         })
     }
@@ -442,6 +442,7 @@ async fn drive(
                     sims: args.sims,
                     samples: args.samples,
                     horizon: args.horizon,
+                    ..Settings::default()
                 },
                 // The sandbox is where mistakes cost nothing: the agent may
                 // buy and delete, which state-changing tasks need.

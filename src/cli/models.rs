@@ -9,7 +9,7 @@ use anyhow::Context as _;
 
 use dreamscope::llm::cassette::{Cassette, CassetteFile};
 use dreamscope::llm::config::{ModelsConfig, NSupported, ProviderKind, RoleName, RoleSpec};
-use dreamscope::llm::params::RequestParams;
+use dreamscope::llm::params::{RequestParams, TokenLimitParam};
 use dreamscope::llm::{
     Anthropic, AnthropicConfig, ChatModel, NSupport, OpenAiCompatible, OpenAiConfig, Price,
     ProviderLimits,
@@ -117,6 +117,20 @@ impl Builder {
 }
 
 /// The picture a role's model gets: none for a text-only model.
+/// The output limit of a reward sample unless configured, as the paper's
+/// reference code sets it: a verdict with short thoughts fits, and N samples
+/// a trajectory cost a quarter of the other roles' limit.
+const REWARD_MAX_TOKENS: u32 = 256;
+
+/// Whether the role's limit also pays for hidden reasoning
+/// (`max_completion_tokens`): 256 tokens could all go to thinking there,
+/// leaving no verdict, so such a role keeps the general limit.
+fn spends_tokens_thinking(spec: &RoleSpec) -> bool {
+    let model = spec.model.as_deref().unwrap_or_default();
+    RequestParams::resolve(model, spec.token_limit_param, spec.send_temperature).token_limit
+        == TokenLimitParam::MaxCompletionTokens
+}
+
 fn sight(spec: &RoleSpec) -> Sight {
     match (spec.vision, spec.som) {
         (false, _) => Sight::TextOnly,
@@ -160,6 +174,9 @@ impl<'c> RoleModels<'c> {
         r.detail = spec.detail;
         if let Some(t) = spec.temperature {
             r.temperature = t;
+        }
+        if role == RoleName::Reward && !spends_tokens_thinking(spec) {
+            r.max_tokens = REWARD_MAX_TOKENS;
         }
         if let Some(m) = spec.max_tokens {
             r.max_tokens = m;

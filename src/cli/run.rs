@@ -6,6 +6,7 @@ use std::sync::Arc;
 use clap::Args;
 
 use dreamscope::browser::{Browser, CdpBrowser};
+use dreamscope::domain::UnreadableRewards;
 use dreamscope::planner::PlanEvent;
 use dreamscope::planner::gate::{Autonomy, GatePolicy};
 use dreamscope::planner::prompts::Prompts;
@@ -45,6 +46,10 @@ pub struct RunArgs {
     /// H: imagined steps per trajectory.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=10))]
     horizon: u32,
+    /// What a reward sample that cannot be read does to its trajectory's
+    /// mean: `zero` counts it 0 (the paper's reference), `skip` leaves it out.
+    #[arg(long, value_enum, default_value_t = UnreadableArg::Zero)]
+    unreadable_rewards: UnreadableArg,
     #[arg(long, default_value_t = 15, value_parser = clap::value_parser!(u32).range(1..=500))]
     max_steps: u32,
     #[arg(long, value_enum, default_value_t = Autonomy::Guarded)]
@@ -84,6 +89,14 @@ pub struct RunArgs {
     pub(super) session_dir: std::path::PathBuf,
     #[command(flatten)]
     pub(super) browser: BrowserArgs,
+}
+
+/// `--unreadable-rewards`, kept out of the domain's type so the core does
+/// not depend on the argument parser.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum UnreadableArg {
+    Zero,
+    Skip,
 }
 
 pub(super) fn roles(args: &RunArgs) -> anyhow::Result<(Roles, Masker)> {
@@ -142,6 +155,10 @@ pub(super) fn run_config(args: &RunArgs, start_url: &str) -> RunConfig {
             sims: args.sims,
             samples: args.samples,
             horizon: args.horizon,
+            unreadable_rewards: match args.unreadable_rewards {
+                UnreadableArg::Zero => UnreadableRewards::Zero,
+                UnreadableArg::Skip => UnreadableRewards::Skip,
+            },
         },
         gate: GatePolicy::for_start(args.autonomy, start_url, &args.allow_domains),
         max_steps: args.max_steps,

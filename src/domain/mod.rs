@@ -5,13 +5,16 @@ pub mod action;
 pub mod diff;
 pub mod effects;
 pub mod grammar;
+pub mod history;
 pub mod observation;
 pub mod plan;
 
 pub use action::{Action, ActionKind, ElementId, ScrollDirection};
 pub use effects::ActionEffects;
 pub use grammar::{LEAD_IN, ParseError, parse_model_output};
+pub use history::{Executed, Target};
 pub use observation::{Element, Observation, Rect, Screenshot, Scroll, Tab};
 pub use plan::{
-    Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState, Verdict, choose,
+    Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState, UnreadableRewards,
+    Verdict, choose,
 };

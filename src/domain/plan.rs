@@ -25,20 +25,32 @@ pub enum Verdict {
 /// One sample of the reward model for one trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScoreSample {
-    /// `None` when the sample could not be read; it is then left out of the mean.
+    /// `None` when the sample could not be read.
     pub verdict: Option<Verdict>,
     pub on_track: Option<bool>,
     pub reasoning: String,
 }
 
 impl ScoreSample {
-    /// success = 1.0, on the right track = 0.5, otherwise 0; `None` if unreadable.
+    /// success = 1.0, on the right track = 0.5, otherwise 0; an unreadable
+    /// sample is 0 when it counts, else `None` (left out of the mean).
     pub fn value(&self) -> Option<f64> {
         match (self.verdict, self.on_track) {
             (Some(Verdict::Success), _) => Some(1.0),
             (Some(Verdict::Failure), Some(true)) => Some(0.5),
             (Some(Verdict::Failure), _) => Some(0.0),
-            (None, _) => None,
+            (None, _) => self.counts_zero.then_some(0.0),
+        }
+    }
+
+    pub fn readable(&self) -> bool {
+        self.verdict.is_some()
+    }
+
+    /// Marks unreadable samples as counted or not, by `rule`.
+    pub fn apply(samples: &mut [ScoreSample], rule: UnreadableRewards) {
+        for s in samples.iter_mut().filter(|s| !s.readable()) {
+            s.counts_zero = rule == UnreadableRewards::Zero;
         }
     }
 }
@@ -71,15 +83,33 @@ impl Trajectory {
             state: TrajectoryState::Simulating,
             error: None,
         }
+    /// An unreadable sample that counts 0 in the mean (the reference's rule)
+    /// rather than being left out. The sample carries how the run counted
+    /// it, so a session read later gets the values the run chose by; absent
+    /// in sessions from before the rule, which left such samples out.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub counts_zero: bool,
+}
+
+/// What an unreadable reward sample does to a trajectory's mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UnreadableRewards {
+    /// It scores 0 and stays in the mean, as the paper's reference code does.
+    #[default]
+    Zero,
+    /// It is left out of the mean; a trajectory with no readable sample has no score.
+    Skip,
     }
 
-    /// The mean over readable samples; `None` when none could be read.
+    /// The mean over the samples that count (see [`ScoreSample::value`]);
+    /// `None` when none does.
     pub fn score(&self) -> Option<f64> {
         mean(self.samples.iter().filter_map(ScoreSample::value))
     }
 
     pub fn unreadable_samples(&self) -> usize {
-        self.samples.iter().filter(|s| s.value().is_none()).count()
+        self.samples.iter().filter(|s| !s.readable()).count()
     }
 
     /// Whether the imagined path ended with a stop.
@@ -236,6 +266,7 @@ mod tests {
             Some(0.0)
         );
         assert_eq!(sample(Some(Verdict::Failure), None).value(), Some(0.0));
+            counts_zero: false,
         assert_eq!(sample(None, Some(true)).value(), None);
     }
 

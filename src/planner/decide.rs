@@ -125,10 +125,7 @@ pub fn planner_reason(candidate: &Candidate, decided_by: DecidedBy) -> String {
 /// (reactive goes by the prior by design).
 pub fn unvalued(candidates: &[Candidate], settings: &Settings) -> Option<&'static str> {
     let live: Vec<&Candidate> = candidates.iter().filter(|c| !c.refined_out).collect();
-    if settings.planner == PlannerKind::Reactive
-        || live.is_empty()
-        || live.iter().any(|c| c.value().is_some())
-    {
+    if settings.planner.reactive() || live.is_empty() || live.iter().any(|c| c.value().is_some()) {
         return None;
     }
     if settings.planner == PlannerKind::Rerank {
@@ -259,6 +256,7 @@ mod tests {
                 on_track: Some(true),
                 reasoning: String::new(),
             }],
+                counts_zero: false,
             state: TrajectoryState::Scored,
             ..failed(1)
         }

@@ -685,6 +685,7 @@ mod tests {
                     }),
                     on_track: Some(false),
                     reasoning: String::new(),
+                    counts_zero: false,
                 }],
                 state: TrajectoryState::Scored,
                 ..Trajectory::new()

@@ -499,6 +499,7 @@ impl Reward for OfflineReward {
                     ),
                 }
             }
+                    counts_zero: false,
             Some(_) => {
                 let text: String = trajectory
                     .iter()
@@ -518,12 +519,14 @@ impl Reward for OfflineReward {
                     ),
                 }
             }
+                    counts_zero: false,
             None => ScoreSample {
                 verdict: None,
                 on_track: None,
                 reasoning: "[offline] nothing to score".into(),
             },
         };
+                counts_zero: false,
         Ok((vec![sample; samples.max(1) as usize], Vec::new()))
     }
 
@@ -546,6 +549,7 @@ impl Reward for OfflineReward {
             ),
         };
         Ok((vec![sample; samples.max(1) as usize], Vec::new()))
+            counts_zero: false,
     }
 }
 

@@ -116,6 +116,7 @@ mod tests {
         );
         assert_eq!(
             state_change("  The cart now shows one item. "),
+        counts_zero: false,
             "The cart now shows one item."
         );
     }

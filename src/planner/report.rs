@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::gate::GateVerdict;
 use super::roles::CallRecord;
 use crate::domain::diff::ObservationDiff;
-use crate::domain::{Action, Candidate, DecidedBy};
+use crate::domain::{Action, Candidate, DecidedBy, Target};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -108,6 +108,11 @@ pub struct StepReport {
     pub url: String,
     pub candidates: Vec<CandidateReport>,
     pub chosen: Option<Action>,
+    /// The element the chosen action acted on, as it was when it ran: the
+    /// history of later steps names it (ids are renumbered on every page).
+    /// Absent for actions on no element and in older sessions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<Target>,
     pub decided_by: Option<DecidedBy>,
     pub gate: Option<GateVerdict>,
     pub executed: bool,

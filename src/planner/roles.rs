@@ -16,7 +16,9 @@ pub struct StepContext {
     pub observation: Arc<Observation>,
     /// The screenshot of `observation`, shared by every request of the step.
     pub screenshot: Option<Png>,
-    /// Actions executed so far, oldest first, in canonical text.
+    /// Actions executed so far, oldest first, each in its described form
+    /// (`click [12] where [12] is [link] [Electronics]`): an id alone would
+    /// name whatever element has it on the current page.
     pub history: Vec<String>,
 }
 

@@ -13,7 +13,7 @@ use super::roles::{CallRecord, Roles, StepContext};
 use super::step::{PlanEvent, Settings, plan_step};
 use crate::browser::{Browser, ObserveOptions};
 use crate::domain::diff::{diff, unsupported_claims};
-use crate::domain::{Action, ActionEffects, Candidate, DecidedBy, Observation};
+use crate::domain::{Action, ActionEffects, Candidate, DecidedBy, Executed, Observation};
 use crate::llm::Png;
 
 pub use super::report::{
@@ -30,30 +30,42 @@ pub struct RunConfig {
     pub max_steps: u32,
 }
 
+/// How many times in a row one action may run on one element. The run ends
+/// `repeated` when it runs once more than this: an agent stuck on a control
+/// that does nothing gets the first try and three repeats, then stops.
+const REPEAT_LIMIT: u32 = 3;
+
+/// Unreadable proposal steps in a row that end the run.
+const PARSE_FAILURE_LIMIT: u32 = 3;
+
 /// Tracks the termination rules across steps.
 #[derive(Debug, Default)]
 struct Termination {
-    last_action: Option<String>,
-    repeats: u32,
+    last: Option<Executed>,
+    /// How many times in a row `last` ran.
+    runs: u32,
     parse_failures: u32,
 }
 
 impl Termination {
     fn unparseable(&mut self) -> Option<RunStatus> {
         self.parse_failures += 1;
-        (self.parse_failures >= 3).then_some(RunStatus::ParseFailures)
+        (self.parse_failures >= PARSE_FAILURE_LIMIT).then_some(RunStatus::ParseFailures)
     }
 
-    fn executed(&mut self, action: &Action) -> Option<RunStatus> {
+    /// Counts an executed action. A repeat is the same kind and arguments on
+    /// the same element (role, name and place), not the same text: ids are
+    /// renumbered on every page, so `click [0]` on three pages is three
+    /// different clicks.
+    fn executed(&mut self, executed: &Executed) -> Option<RunStatus> {
         self.parse_failures = 0;
-        let text = action.to_string();
-        if self.last_action.as_deref() == Some(text.as_str()) {
-            self.repeats += 1;
+        if self.last.as_ref().is_some_and(|l| l.repeats(executed)) {
+            self.runs += 1;
         } else {
-            self.repeats = 1;
-            self.last_action = Some(text);
+            self.runs = 1;
+            self.last = Some(executed.clone());
         }
-        (self.repeats >= 3).then_some(RunStatus::Repeated)
+        (self.runs > REPEAT_LIMIT).then_some(RunStatus::Repeated)
     }
 }
 
@@ -213,6 +225,7 @@ async fn episode(
             url: current.url.clone(),
             candidates: Vec::new(),
             chosen: None,
+            target: None,
             decided_by: None,
             gate: None,
             executed: false,
@@ -335,6 +348,9 @@ async fn episode(
             && unvalued(&plan.candidates, &config.settings).is_some();
         let decided_by = if blind { DecidedBy::Prior } else { decided_by };
         report.chosen = Some(action.clone());
+        // The target as it is now, before the action changes the page.
+        let executed_as = Executed::on(&action, &current);
+        report.target = executed_as.target.clone();
         report.decided_by = Some(decided_by);
         // A person's pick passes the gate too, judged by what it triggers on
         // the page as it is now: policy refusals hold for everyone.
@@ -373,7 +389,7 @@ async fn episode(
         match executed {
             Ok(_) => {
                 report.executed = true;
-                history.push(action.to_string());
+                history.push(executed_as.to_string());
                 if blind {
                     usage.blind_steps += 1;
                 }
@@ -405,7 +421,7 @@ async fn episode(
         on_step(&report);
         current = next;
         if report.executed
-            && let Some(status) = termination.executed(&action)
+            && let Some(status) = termination.executed(&executed_as)
         {
             return summary(status, step, None, None, &usage);
         }
@@ -445,16 +461,59 @@ mod tests {
     use super::*;
     use crate::domain::ElementId;
 
+    fn page(url: &str, id: u32, role: &str, name: &str) -> Observation {
+        Observation {
+            url: url.into(),
+            elements: vec![crate::domain::Element {
+                id: Some(ElementId(id)),
+                role: role.into(),
+                name: name.into(),
+                ..Default::default()
+            }],
+            ..Observation::default()
+        }
+    }
+
+    fn click(id: u32, on: &Observation) -> Executed {
+        Executed::on(&Action::Click { id: ElementId(id) }, on)
+    }
+
     #[test]
-    fn three_same_actions_in_a_row_end_the_run() {
+    fn the_fourth_same_action_on_the_same_element_in_a_row_ends_the_run() {
         let mut t = Termination::default();
-        let a = Action::Click { id: ElementId(1) };
-        let b = Action::Click { id: ElementId(2) };
-        assert_eq!(t.executed(&a), None);
-        assert_eq!(t.executed(&a), None);
-        assert_eq!(t.executed(&b), None, "a different action resets the count");
-        assert_eq!(t.executed(&b), None);
-        assert_eq!(t.executed(&b), Some(RunStatus::Repeated));
+        let here = page("http://shop/", 1, "button", "Apply");
+        let other = page("http://shop/", 2, "button", "Reset");
+        assert_eq!(t.executed(&click(1, &here)), None);
+        assert_eq!(t.executed(&click(1, &here)), None);
+        assert_eq!(
+            t.executed(&click(2, &other)),
+            None,
+            "a different action resets the count"
+        );
+        assert_eq!(t.executed(&click(2, &other)), None);
+        assert_eq!(t.executed(&click(2, &other)), None, "three in a row go on");
+        assert_eq!(t.executed(&click(2, &other)), Some(RunStatus::Repeated));
+    }
+
+    #[test]
+    fn the_same_id_on_renumbered_pages_is_never_a_repeat() {
+        let mut t = Termination::default();
+        for (n, name) in ["Phones", "Laptops", "Tablets", "Cameras", "Audio"]
+            .iter()
+            .enumerate()
+        {
+            let obs = page(&format!("http://shop/{n}"), 0, "link", name);
+            assert_eq!(t.executed(&click(0, &obs)), None, "page {n}");
+        }
+    }
+
+    #[test]
+    fn the_same_element_under_new_ids_is_a_repeat() {
+        let mut t = Termination::default();
+        let statuses: Vec<_> = (0..4)
+            .map(|id| t.executed(&click(id, &page("http://shop/", id, "button", "Apply"))))
+            .collect();
+        assert_eq!(statuses, [None, None, None, Some(RunStatus::Repeated)]);
     }
 
     #[test]
@@ -462,7 +521,7 @@ mod tests {
         let mut t = Termination::default();
         assert_eq!(t.unparseable(), None);
         assert_eq!(t.unparseable(), None);
-        t.executed(&Action::GoBack);
+        t.executed(&Executed::on(&Action::GoBack, &Observation::default()));
         assert_eq!(
             t.unparseable(),
             None,

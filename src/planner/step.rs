@@ -18,7 +18,8 @@ use tokio::sync::mpsc::UnboundedSender;
 
 use super::roles::{CallRecord, Proposal, RoleError, Roles, StepContext};
 use crate::domain::{
-    Action, Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState, choose,
+    Action, Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState,
+    UnreadableRewards, choose,
 };
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
@@ -26,8 +27,10 @@ use crate::domain::{
 pub enum PlannerKind {
     /// Simulate with the world model, score with the reward model.
     Dreamer,
-    /// The most frequent proposal, no simulation.
+    /// One policy sample, executed: the paper's reactive agent.
     Reactive,
+    /// The most frequent of n policy samples (self-consistency), no simulation.
+    ReactiveVote,
     /// Score each candidate action directly, no simulation.
     Rerank,
     /// Dreamer without the refiner.
@@ -39,6 +42,7 @@ impl PlannerKind {
         match self {
             PlannerKind::Dreamer => "dreamer",
             PlannerKind::Reactive => "reactive",
+            PlannerKind::ReactiveVote => "reactive-vote",
             PlannerKind::Rerank => "rerank",
             PlannerKind::NoRefine => "no-refine",
         }
@@ -50,6 +54,11 @@ impl PlannerKind {
 
     fn simulates(self) -> bool {
         matches!(self, PlannerKind::Dreamer | PlannerKind::NoRefine)
+    }
+
+    /// Executes a proposal without valuing it.
+    pub fn reactive(self) -> bool {
+        matches!(self, PlannerKind::Reactive | PlannerKind::ReactiveVote)
     }
 }
 
@@ -64,6 +73,8 @@ pub struct Settings {
     pub samples: u32,
     /// H: imagined steps per trajectory.
     pub horizon: u32,
+    /// Whether an unreadable reward sample counts 0 or is left out.
+    pub unreadable_rewards: UnreadableRewards,
 }
 
 impl Default for Settings {
@@ -74,13 +85,17 @@ impl Default for Settings {
             sims: 3,
             samples: 10,
             horizon: 1,
+            unreadable_rewards: UnreadableRewards::Zero,
         }
     }
 }
 
 impl Settings {
-    /// n = max(2K, 20) proposal samples.
+    /// n = max(2K, 20) proposal samples; the reactive agent draws one.
     pub fn proposal_samples(&self) -> u32 {
+        if self.planner == PlannerKind::Reactive {
+            return 1;
+        }
         (2 * self.candidates as u32).max(20)
     }
 }
@@ -208,7 +223,7 @@ pub async fn plan_step(
         rerank(roles, settings, ctx, &mut candidates, &sink).await;
     }
 
-    plan.chosen = if settings.planner == PlannerKind::Reactive {
+    plan.chosen = if settings.planner.reactive() {
         choose_by_prior(&candidates)
     } else {
         choose(&candidates)
@@ -332,6 +347,7 @@ impl ScoreCache {
         ctx: &StepContext,
         steps: &[ImaginedStep],
         samples: u32,
+        rule: UnreadableRewards,
         sink: &Sink,
     ) -> ScoreFuture {
         let key = trajectory_key(steps);
@@ -342,8 +358,9 @@ impl ScoreCache {
         let (roles, ctx, steps, sink) = (roles.clone(), ctx.clone(), steps.to_vec(), sink.clone());
         let fut = async move {
             match roles.reward.score(&ctx, &steps, samples).await {
-                Ok((s, records)) => {
+                Ok((mut s, records)) => {
                     sink.calls(records);
+                    ScoreSample::apply(&mut s, rule);
                     Ok(s)
                 }
                 Err(e) => {
@@ -457,6 +474,7 @@ async fn simulate_candidate(
         horizon: settings.horizon,
         samples: settings.samples,
         base: 0,
+        unreadable: settings.unreadable_rewards,
         cache,
         sink,
     };
@@ -481,6 +499,7 @@ struct Sim<'a> {
     horizon: u32,
     samples: u32,
     /// A trajectory is scored only once it has more steps than this (expanding
+    unreadable: UnreadableRewards,
     /// depth keeps the score of one that could not be extended).
     base: usize,
     cache: &'a ScoreCache,
@@ -664,6 +683,7 @@ async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
 
 async fn rerank(
     roles: &Roles,
+        sim.unreadable,
     settings: &Settings,
     ctx: &StepContext,
     candidates: &mut [Candidate],
@@ -686,7 +706,7 @@ async fn rerank(
     });
     for (i, result) in join_all(jobs).await {
         match result {
-            Ok((samples, records)) => {
+            Ok((mut samples, records)) => {
                 sink.calls(records);
                 sink.emit(PlanEvent::Scored {
                     candidate: i,
@@ -706,6 +726,7 @@ async fn rerank(
         }
     }
 }
+                ScoreSample::apply(&mut samples, settings.unreadable_rewards);
 
 /// Extends the trajectories of `only` (or of every live candidate) by one
 /// imagined step and rescores them; what is already known is not recomputed.
@@ -760,6 +781,7 @@ pub async fn expand_depth(
             chosen: i,
             action: plan.candidates[i].action.clone(),
             decided_by,
+                unreadable: settings.unreadable_rewards,
             value: plan.candidates[i].value(),
         });
     }

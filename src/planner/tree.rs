@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use super::roles::{CallRecord, Roles, StepContext};
 use super::step::rank;
-use crate::domain::{Action, Observation, ScoreSample};
+use crate::domain::{Action, Executed, Observation, ScoreSample};
 use crate::llm::Png;
 
 /// A site the search can put back to its start: the sandbox, reset through
@@ -101,6 +101,9 @@ pub struct TreeOutcome {
 
 struct Node {
     actions: Vec<Action>,
+    /// The same actions as the history shows them, each with its target on
+    /// the page it ran on (the value function sees this form).
+    described: Vec<String>,
     observation: Option<Arc<Observation>>,
     value: Option<f64>,
     depth: usize,
@@ -150,7 +153,7 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
-    fn context(&self, observation: &Arc<Observation>, actions: &[Action]) -> StepContext {
+    fn context(&self, observation: &Arc<Observation>, described: &[String]) -> StepContext {
         StepContext {
             task: self.task.to_string(),
             observation: observation.clone(),
@@ -158,12 +161,12 @@ impl Search<'_> {
                 .screenshot
                 .as_ref()
                 .map(|s| Png(Arc::new(s.png.clone()))),
-            history: history(actions),
+            history: described.to_vec(),
         }
     }
 
-    async fn value(&mut self, observation: &Arc<Observation>, actions: &[Action]) -> Option<f64> {
-        let ctx = self.context(observation, actions);
+    async fn value(&mut self, observation: &Arc<Observation>, described: &[String]) -> Option<f64> {
+        let ctx = self.context(observation, described);
         match self
             .roles
             .reward
@@ -254,7 +257,8 @@ impl Search<'_> {
             }
         };
         let prefix = self.nodes[index].actions.clone();
-        let ctx = self.context(&obs, &prefix);
+        let described_prefix = self.nodes[index].described.clone();
+        let ctx = self.context(&obs, &described_prefix);
         let (proposals, calls) = self
             .roles
             .policy
@@ -272,9 +276,12 @@ impl Search<'_> {
             }
             let mut actions = prefix.clone();
             actions.push(candidate.action.clone());
+            let mut described = described_prefix.clone();
+            described.push(Executed::on(&candidate.action, &obs).to_string());
             let child = self.nodes.len();
             self.nodes.push(Node {
                 actions: actions.clone(),
+                described: described.clone(),
                 observation: None,
                 value: None,
                 depth: self.nodes[index].depth + 1,
@@ -283,7 +290,7 @@ impl Search<'_> {
                 // A stop ends the branch where it is: the page is judged
                 // with the answer in the history, and not expanded.
                 self.nodes[child].observation = Some(obs.clone());
-                let v = self.value(&obs, &actions).await;
+                let v = self.value(&obs, &described).await;
                 self.nodes[child].value = v;
                 self.report(child, None);
                 if v.is_some_and(|v| v >= 1.0) {
@@ -306,7 +313,7 @@ impl Search<'_> {
             self.outcome.actions_executed += 1;
             self.nodes[child].observation = Some(page.clone());
             self.at = Some(child);
-            let v = self.value(&page, &actions).await;
+            let v = self.value(&page, &described).await;
             self.nodes[child].value = v;
             self.report(child, None);
             if v.is_some_and(|v| v >= 1.0) {
@@ -349,6 +356,7 @@ pub async fn tree_search(
     search.outcome.resets += 1;
     search.nodes.push(Node {
         actions: Vec::new(),
+        described: Vec::new(),
         observation: Some(root.clone()),
         value: None,
         depth: 0,
@@ -423,6 +431,7 @@ mod tests {
             verdict,
             on_track,
             reasoning: String::new(),
+            counts_zero: false,
         };
         use crate::domain::Verdict::*;
         let samples = [

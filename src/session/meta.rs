@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::domain::UnreadableRewards;
 use crate::planner::{PlannerKind, RoleNames, Settings};
 
 /// The journal format this build writes and reads. Bump it when a field's
@@ -41,6 +42,14 @@ pub struct SessionSettings {
     pub sims: u32,
     pub samples: u32,
     pub horizon: u32,
+    /// Absent in sessions from before the rule existed, which left
+    /// unreadable samples out of the mean.
+    #[serde(default = "left_out")]
+    pub unreadable_rewards: UnreadableRewards,
+}
+
+fn left_out() -> UnreadableRewards {
+    UnreadableRewards::Skip
 }
 
 impl From<Settings> for SessionSettings {
@@ -51,6 +60,7 @@ impl From<Settings> for SessionSettings {
             sims: s.sims,
             samples: s.samples,
             horizon: s.horizon,
+            unreadable_rewards: s.unreadable_rewards,
         }
     }
 }
@@ -63,6 +73,7 @@ impl From<SessionSettings> for Settings {
             sims: s.sims,
             samples: s.samples,
             horizon: s.horizon,
+            unreadable_rewards: s.unreadable_rewards,
         }
     }
 }

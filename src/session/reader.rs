@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use super::SessionError;
 use super::journal::{EVENTS_FILE, Line, META_FILE, SHOTS_DIR};
 use super::meta::{FORMAT_VERSION, SessionMeta};
-use crate::domain::Observation;
+use crate::domain::{Executed, Observation};
 use crate::planner::PlanEvent;
 use crate::planner::decide::Decision;
 use crate::planner::report::{Comparison, RunSummary, StepReport};
@@ -132,7 +132,13 @@ impl<'a> StepView<'a> {
             .take_while(|s| s.step < self.step)
             .filter_map(|s| match &self.session.entries[s.report?].event {
                 PlanEvent::StepEnded { report } if report.executed => {
-                    report.chosen.as_ref().map(ToString::to_string)
+                    report.chosen.as_ref().map(|action| {
+                        Executed {
+                            action: action.clone(),
+                            target: report.target.clone(),
+                        }
+                        .to_string()
+                    })
                 }
                 _ => None,
             })
