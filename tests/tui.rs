@@ -2,6 +2,8 @@
 //! the sandbox shop with the offline models, driven by keys and read from
 //! the screen. Skips with a message when tmux is missing (CI installs it).
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -382,4 +384,62 @@ fn keys_are_answered_while_fifty_calls_are_in_flight() {
     }
     drop(tmux);
     runtime.block_on(server.shutdown());
+}
+
+/// Issue 12: a person's edit is judged by what it triggers on the page, as
+/// the gate judges the planner's. Enter in a postcode field places the order
+/// its form holds; the inspector asks for a yes, and a no leaves the person
+/// in the question (the run used to execute the edit, or end on a refusal).
+#[test]
+fn an_edit_to_a_risky_action_is_asked_again_not_executed() {
+    if !Tmux::available() {
+        eprintln!("SKIPPED: tmux is not installed (sudo apt-get install -y tmux)");
+        return;
+    }
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let server = runtime.block_on(common::fixture_server());
+    let dir = tempfile::tempdir().unwrap();
+    let run = script(
+        dir.path(),
+        &format!(
+            "run --url '{}' --offline --task 'Deliver to 12345' --autonomy manual --session-dir '{}'",
+            server.url("/fixtures/delivery.html"),
+            dir.path().join("sessions").display()
+        ),
+    );
+    let tmux = Tmux::start("risky-edit", 120, 40, &run);
+    let screen = tmux.wait_text("waiting for you", START);
+    let field = screen
+        .lines()
+        .find_map(|l| {
+            let at = l.find("] [textbox] [Postcode]")?;
+            let open = l[..at].rfind('[')?;
+            l[open + 1..at].parse::<u32>().ok()
+        })
+        .unwrap_or_else(|| panic!("the postcode field is listed: {screen}"));
+
+    tmux.keys(&["e"]);
+    tmux.wait_text("Override", STEP);
+    for _ in 0..60 {
+        tmux.keys(&["BSpace"]);
+    }
+    tmux.text(&format!("type [{field}] [12345] [1]"));
+    tmux.keys(&["Enter"]);
+    let screen = tmux.wait_text("Risky action: confirm", STEP);
+    assert!(
+        screen.contains("Place order"),
+        "the reason is shown: {screen}"
+    );
+    assert!(at_step(&screen, 1), "{screen}");
+
+    // No: nothing executed, the same question is open again.
+    tmux.keys(&["n"]);
+    let screen = tmux.wait_text("choose again", STEP);
+    assert!(screen.contains("waiting for you"), "{screen}");
+    assert!(at_step(&screen, 1), "{screen}");
+    assert!(!screen.contains("Risky action"), "{screen}");
+
+    tmux.keys(&["q"]);
+    let screen = tmux.wait_text("exit=", START);
+    assert!(screen.contains("dreamscope: Quit after"), "{screen}");
 }
