@@ -750,10 +750,10 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
         verdict: Some(if i.is_multiple_of(3) { Verdict::Success } else { Verdict::Failure }),
         on_track: Some(i.is_multiple_of(2)),
         reasoning: "The imagined page shows the product list filtered by colour; the next step is to pick a size.".into(),
+        counts_zero: false,
     }
     };
     let change = "State changes: the page navigates to the product list filtered by red; a size selector appears; the cart count stays 0.".to_string();
-        counts_zero: false,
     let prompt = "x".repeat(3000);
     for step in 1..=1000u32 {
         let actions: Vec<Action> = (1..=5)
@@ -880,12 +880,12 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
                 })
                 .collect(),
             chosen: Some(actions[0].clone()),
+            target: None,
             decided_by: Some(DecidedBy::Value),
             gate: None,
             executed: true,
             error: None,
             timing_ms: StepTiming {
-            target: None,
                 observe: 50,
                 plan: 3000,
                 execute: 200,
@@ -1002,12 +1002,12 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
         }),
         on_track: Some(i.is_multiple_of(3)),
         reasoning: format!("sample {i}: the imagined page shows what the task asks for"),
+        counts_zero: false,
     };
     let candidates: Vec<Candidate> = (0..50u32)
         .map(|c| Candidate {
             action: Action::Click {
                 id: ElementId(c * 97 + 1),
-        counts_zero: false,
             },
             count: 50 - c,
             prior: f64::from(50 - c) / 1275.0,

@@ -112,8 +112,8 @@ fn candidate(action: Action, value: f64, change: &str) -> CandidateReport {
                 verdict: Some(verdict),
                 on_track: Some(false),
                 reasoning: "because".into(),
-            }],
                 counts_zero: false,
+            }],
             state: TrajectoryState::Scored,
             error: None,
         }],
@@ -147,8 +147,8 @@ fn craft_session(parent: &Path, task: &str, decided_by: DecidedBy) -> PathBuf {
             candidate(click(2), 0.0, "State changes: the Hats page opens"),
         ],
         chosen: Some(click(1)),
-        decided_by: Some(decided_by),
         target: None,
+        decided_by: Some(decided_by),
         gate: Some(GateVerdict::Execute),
         executed: true,
         error: None,
@@ -430,8 +430,8 @@ async fn a_typed_password_never_reaches_the_session() {
             sims: 1,
             samples: 1,
             horizon: 1,
-        },
             ..Settings::default()
+        },
         gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 1,
     };
@@ -896,6 +896,7 @@ async fn record_the_example_session() {
             sims: 1,
             samples: 2,
             horizon: 1,
+            ..Settings::default()
         },
         gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 5,
@@ -923,7 +924,6 @@ async fn record_the_example_session() {
     let recording = spawn_recorder(recorder, rx);
     let summary = run_with(
         &browser,
-            ..Settings::default()
         &roles,
         &config,
         &mut GateDecider,

@@ -29,6 +29,23 @@ pub struct ScoreSample {
     pub verdict: Option<Verdict>,
     pub on_track: Option<bool>,
     pub reasoning: String,
+    /// An unreadable sample that counts 0 in the mean (the reference's rule)
+    /// rather than being left out. The sample carries how the run counted
+    /// it, so a session read later gets the values the run chose by; absent
+    /// in sessions from before the rule, which left such samples out.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub counts_zero: bool,
+}
+
+/// What an unreadable reward sample does to a trajectory's mean.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UnreadableRewards {
+    /// It scores 0 and stays in the mean, as the paper's reference code does.
+    #[default]
+    Zero,
+    /// It is left out of the mean; a trajectory with no readable sample has no score.
+    Skip,
 }
 
 impl ScoreSample {
@@ -83,23 +100,6 @@ impl Trajectory {
             state: TrajectoryState::Simulating,
             error: None,
         }
-    /// An unreadable sample that counts 0 in the mean (the reference's rule)
-    /// rather than being left out. The sample carries how the run counted
-    /// it, so a session read later gets the values the run chose by; absent
-    /// in sessions from before the rule, which left such samples out.
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub counts_zero: bool,
-}
-
-/// What an unreadable reward sample does to a trajectory's mean.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum UnreadableRewards {
-    /// It scores 0 and stays in the mean, as the paper's reference code does.
-    #[default]
-    Zero,
-    /// It is left out of the mean; a trajectory with no readable sample has no score.
-    Skip,
     }
 
     /// The mean over the samples that count (see [`ScoreSample::value`]);
@@ -224,6 +224,7 @@ mod tests {
             verdict,
             on_track,
             reasoning: String::new(),
+            counts_zero: false,
         }
     }
 
@@ -266,7 +267,6 @@ mod tests {
             Some(0.0)
         );
         assert_eq!(sample(Some(Verdict::Failure), None).value(), Some(0.0));
-            counts_zero: false,
         assert_eq!(sample(None, Some(true)).value(), None);
     }
 

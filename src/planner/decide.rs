@@ -255,8 +255,8 @@ mod tests {
                 verdict: Some(Verdict::Success),
                 on_track: Some(true),
                 reasoning: String::new(),
-            }],
                 counts_zero: false,
+            }],
             state: TrajectoryState::Scored,
             ..failed(1)
         }

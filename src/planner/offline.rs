@@ -497,9 +497,9 @@ impl Reward for OfflineReward {
                         "[offline] stopping on a page that mentions {:.0}% of the task's words",
                         here * 100.0
                     ),
+                    counts_zero: false,
                 }
             }
-                    counts_zero: false,
             Some(_) => {
                 let text: String = trajectory
                     .iter()
@@ -517,16 +517,16 @@ impl Reward for OfflineReward {
                         "[offline] the imagined result mentions {:.0}% of the task's words",
                         c * 100.0
                     ),
+                    counts_zero: false,
                 }
             }
-                    counts_zero: false,
             None => ScoreSample {
                 verdict: None,
                 on_track: None,
                 reasoning: "[offline] nothing to score".into(),
+                counts_zero: false,
             },
         };
-                counts_zero: false,
         Ok((vec![sample; samples.max(1) as usize], Vec::new()))
     }
 
@@ -547,9 +547,9 @@ impl Reward for OfflineReward {
                 "[offline] the page's title and url name {:.0}% of the task's words",
                 here * 100.0
             ),
+            counts_zero: false,
         };
         Ok((vec![sample; samples.max(1) as usize], Vec::new()))
-            counts_zero: false,
     }
 }
 

@@ -82,6 +82,7 @@ pub fn score(answer: &str) -> ScoreSample {
         verdict,
         on_track,
         reasoning,
+        counts_zero: false,
     }
 }
 
@@ -116,7 +117,6 @@ mod tests {
         );
         assert_eq!(
             state_change("  The cart now shows one item. "),
-        counts_zero: false,
             "The cart now shows one item."
         );
     }

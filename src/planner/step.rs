@@ -473,8 +473,8 @@ async fn simulate_candidate(
         candidate,
         horizon: settings.horizon,
         samples: settings.samples,
-        base: 0,
         unreadable: settings.unreadable_rewards,
+        base: 0,
         cache,
         sink,
     };
@@ -498,8 +498,8 @@ struct Sim<'a> {
     candidate: usize,
     horizon: u32,
     samples: u32,
-    /// A trajectory is scored only once it has more steps than this (expanding
     unreadable: UnreadableRewards,
+    /// A trajectory is scored only once it has more steps than this (expanding
     /// depth keeps the score of one that could not be extended).
     base: usize,
     cache: &'a ScoreCache,
@@ -665,6 +665,7 @@ async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
         sim.ctx,
         &trajectory.steps,
         sim.samples.max(1),
+        sim.unreadable,
         sim.sink,
     );
     match fut.await {
@@ -683,7 +684,6 @@ async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
 
 async fn rerank(
     roles: &Roles,
-        sim.unreadable,
     settings: &Settings,
     ctx: &StepContext,
     candidates: &mut [Candidate],
@@ -708,6 +708,7 @@ async fn rerank(
         match result {
             Ok((mut samples, records)) => {
                 sink.calls(records);
+                ScoreSample::apply(&mut samples, settings.unreadable_rewards);
                 sink.emit(PlanEvent::Scored {
                     candidate: i,
                     trajectory: None,
@@ -726,7 +727,6 @@ async fn rerank(
         }
     }
 }
-                ScoreSample::apply(&mut samples, settings.unreadable_rewards);
 
 /// Extends the trajectories of `only` (or of every live candidate) by one
 /// imagined step and rescores them; what is already known is not recomputed.
@@ -763,6 +763,7 @@ pub async fn expand_depth(
                 candidate: i,
                 horizon: base as u32 + 1,
                 samples: settings.samples,
+                unreadable: settings.unreadable_rewards,
                 base,
                 cache: &cache,
                 sink: &sink,
@@ -781,7 +782,6 @@ pub async fn expand_depth(
             chosen: i,
             action: plan.candidates[i].action.clone(),
             decided_by,
-                unreadable: settings.unreadable_rewards,
             value: plan.candidates[i].value(),
         });
     }
