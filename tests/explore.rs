@@ -280,12 +280,79 @@ fn models_toml(dir: &Path, server: &ScriptedServer) -> PathBuf {
     path
 }
 
+/// The element request and the change request answer apart, as a
+/// describer model would be asked.
+fn describer_rules(script: Script) -> Script {
+    script
+        .rule(
+            Rule::role("describer")
+                .and_containing("referring expression")
+                .reply(["**Element:** the search box at the top"]),
+        )
+        .rule(
+            Rule::role("describer")
+                .and_containing("The page after the interaction")
+                .reply(["**Change:** Results for the query are listed."]),
+        )
+}
+
+/// The PNGs a request carried, in order.
+fn request_images(body: &Value) -> Vec<Vec<u8>> {
+    use base64::Engine as _;
+    let mut out = Vec::new();
+    for message in body["messages"].as_array().unwrap() {
+        for part in message["content"].as_array().into_iter().flatten() {
+            if let Some(url) = part["image_url"]["url"].as_str() {
+                let data = url.strip_prefix("data:image/png;base64,").unwrap();
+                out.push(
+                    base64::engine::general_purpose::STANDARD
+                        .decode(data)
+                        .unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+/// `boxed` is `plain` with exactly the line of a red box around the
+/// record's element painted red, and nothing else changed.
+fn assert_boxed(boxed: &[u8], plain: &[u8], record: &Value) {
+    use dreamscope::explore::mark::{RED, decode, pixel_box};
+    let (boxed, plain) = (decode(boxed).unwrap(), decode(plain).unwrap());
+    assert_eq!((boxed.width, boxed.height), (plain.width, plain.height));
+    let bbox: dreamscope::domain::Rect =
+        serde_json::from_value(record["element"]["bbox"].clone()).unwrap();
+    let viewport = record["before"]["observation"]["scroll"]["viewport_width"]
+        .as_f64()
+        .unwrap();
+    let line = pixel_box(&bbox, viewport, plain.width, plain.height)
+        .unwrap_or_else(|| panic!("the element is in the picture: {bbox:?}"));
+    let mut red = 0;
+    for y in 0..plain.height {
+        for x in 0..plain.width {
+            if line.on_line(x, y) {
+                assert_eq!(
+                    boxed.rgb(x, y),
+                    RED,
+                    "({x}, {y}) on the box around {bbox:?}"
+                );
+                red += 1;
+            } else {
+                assert_eq!(
+                    boxed.rgb(x, y),
+                    plain.rgb(x, y),
+                    "({x}, {y}) is off the box around {bbox:?}"
+                );
+            }
+        }
+    }
+    assert!(red >= 4 * line.line, "a box of {red} pixels");
+}
+
 #[tokio::test(flavor = "multi_thread")]
-async fn the_describer_sees_both_screenshots_and_the_policy_writes_the_queries() {
-    let script = Script::new()
-        .rule(Rule::role("describer").reply([
-            "**Element:** the search box at the top\n**Change:** Results for the query are listed.",
-        ]))
+async fn the_describer_names_the_boxed_element_and_the_change_in_separate_requests() {
+    let script = describer_rules(Script::new())
         .rule(Rule::role("policy").reply(["I would search for \"trail shoes\"."]));
     let llm = ScriptedServer::start(script).await.unwrap();
     let shop = SandboxServer::start(Site::Shop, 0).await.unwrap();
@@ -293,12 +360,12 @@ async fn the_describer_sees_both_screenshots_and_the_policy_writes_the_queries()
     let seeds = seeds_file(tmp.path(), &[shop.url()]);
     let out = tmp.path().join("data");
     let models = models_toml(tmp.path(), &llm);
-    // A prompt directory replaces the describer's instructions.
+    // A prompt directory replaces the change request's instructions.
     let prompts = tmp.path().join("prompts");
     std::fs::create_dir(&prompts).unwrap();
     std::fs::write(
-        prompts.join("describer_system.txt"),
-        "HOUSE STYLE: describe the change.",
+        prompts.join("describer_change.txt"),
+        "HOUSE STYLE: describe the change. {{action}}",
     )
     .unwrap();
     let run = explore(
@@ -317,6 +384,7 @@ async fn the_describer_sees_both_screenshots_and_the_policy_writes_the_queries()
     for (t, r) in train.iter().zip(&records) {
         assert_eq!(t["action"], "TYPE");
         assert_eq!(t["response"], "Results for the query are listed.");
+        assert_eq!(r["description"]["element"], "the search box at the top");
         assert!(
             t["prompt"]
                 .as_str()
@@ -337,27 +405,125 @@ async fn the_describer_sees_both_screenshots_and_the_policy_writes_the_queries()
     );
     assert_ne!(records[1]["text"], "trail shoes");
     let requests = llm.requests();
-    let described: Vec<_> = requests
-        .iter()
-        .filter(|r| r.role.as_deref() == Some("describer"))
-        .collect();
+    let of = |needle: &str| -> Vec<_> {
+        requests
+            .iter()
+            .filter(|r| r.role.as_deref() == Some("describer") && r.text.contains(needle))
+            .collect()
+    };
+    let (named, changed) = (of("referring expression"), of("HOUSE STYLE"));
     let roles: Vec<_> = requests
         .iter()
         .map(|r| (r.role.clone(), r.images))
         .collect();
-    assert_eq!(described.len(), 3, "{roles:?}");
-    for r in &described {
-        assert_eq!(r.images, 2, "before and after");
+    assert_eq!(
+        named.len(),
+        3,
+        "one element request per instance: {roles:?}"
+    );
+    assert_eq!(
+        changed.len(),
+        3,
+        "one change request per instance: {roles:?}"
+    );
+    for r in &named {
+        assert_eq!(r.images, 1, "the page before, boxed");
         assert!(r.text.contains("Interaction: type ["), "{}", r.text);
-        assert!(r.text.contains("HOUSE STYLE"), "{}", r.text);
+        assert!(!r.text.contains("HOUSE STYLE"), "{}", r.text);
+    }
+    for r in &changed {
+        assert_eq!(r.images, 2, "before (boxed) and after");
+        assert!(r.text.contains("type ["), "{}", r.text);
+        assert!(!r.text.contains("referring expression"), "{}", r.text);
+    }
+    // Instances are described in order, one at a time: the n-th of each
+    // kind of request belongs to the n-th record.
+    for ((element, change), record) in named.iter().zip(&changed).zip(&records) {
+        let plain = std::fs::read(out.join(record["before"]["image"].as_str().unwrap())).unwrap();
+        let boxed = request_images(&element.body);
+        assert_boxed(&boxed[0], &plain, record);
+        let pictures = request_images(&change.body);
+        assert_eq!(
+            pictures[0], boxed[0],
+            "both requests see the same boxed page"
+        );
+        let after = std::fs::read(out.join(record["after"]["image"].as_str().unwrap())).unwrap();
+        assert_eq!(pictures[1], after, "the page after goes plain");
     }
     let summary: Value = serde_json::from_slice(&run.stdout).unwrap();
     assert!(
-        summary["llm"]["requests"].as_u64().unwrap() >= 6,
+        summary["llm"]["requests"].as_u64().unwrap() >= 9,
         "{summary}"
     );
     llm.shutdown().await;
     shop.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_default_mix_keeps_mostly_clicks_as_the_papers_data() {
+    // A describer that sees pixels keeps hovers that only change the
+    // picture, as a real one would; offline they are mostly dropped.
+    let llm = ScriptedServer::start(describer_rules(Script::new()))
+        .await
+        .unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let models = tmp.path().join("models.toml");
+    std::fs::write(
+        &models,
+        format!(
+            "[default]\nprovider = \"openai\"\nbase_url = \"{}\"\nmodel = \"scripted\"\nmax_retries = 0\n\n[policy]\nprovider = \"offline\"\n",
+            llm.base_url()
+        ),
+    )
+    .unwrap();
+    let out = tmp.path().join("data");
+    let run = dreamscope()
+        .args(["explore", "--site", "all", "--steps", "10", "--walks", "3"])
+        .args(["--rng-seed", "0", "--page-timeout", "10", "--models"])
+        .arg(&models)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", stderr(&run));
+    let summary: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let by = summary["by_interaction"].as_object().unwrap();
+    let count = |k: &str| by.get(k).and_then(Value::as_u64).unwrap_or(0) as f64;
+    let total: f64 = ["click", "hover", "type", "select"]
+        .iter()
+        .map(|k| count(k))
+        .sum();
+    assert_eq!(total, 90.0, "{summary}");
+    let share = |k: &str| count(k) / total;
+    // Reported for whoever tunes the mix (the paper's data: 84 % click,
+    // 7.6 hover, 6.9 type, 1.5 select).
+    eprintln!(
+        "kept: click {:.1} %, hover {:.1} %, type {:.1} %, select {:.1} % of {total}",
+        100.0 * share("click"),
+        100.0 * share("hover"),
+        100.0 * share("type"),
+        100.0 * share("select"),
+    );
+    assert!(share("click") >= 0.7, "{summary}");
+    assert!(share("hover") > 0.0 && share("type") > 0.0, "{summary}");
+    assert!(share("hover") <= 0.2 && share("type") <= 0.2, "{summary}");
+    llm.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn embed_images_puts_the_screenshot_itself_into_train_jsonl() {
+    use base64::Engine as _;
+    let (_, out, _tmp) = explore_the_shop(&["--steps", "2", "--offline", "--embed-images"]).await;
+    let train = jsonl(&out.join("train.jsonl"));
+    let records = jsonl(&out.join("transitions.jsonl"));
+    assert_eq!(train.len(), 2);
+    for (t, r) in train.iter().zip(&records) {
+        let png = base64::engine::general_purpose::STANDARD
+            .decode(t["image"].as_str().unwrap())
+            .unwrap();
+        let file = std::fs::read(out.join(r["before"]["image"].as_str().unwrap())).unwrap();
+        assert_eq!(png, file);
+    }
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -673,7 +673,7 @@ fn the_training_export_has_the_dreamer_data_fields() {
     let out = dreamscope()
         .arg("export")
         .arg(&dir)
-        .args(["--format", "training"])
+        .args(["--format", "training", "--embed-images"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
@@ -702,6 +702,32 @@ fn the_training_export_has_the_dreamer_data_fields() {
             .unwrap()
             .contains("[heading] [Shoes]")
     );
+}
+
+#[test]
+fn the_training_export_names_screenshot_files_unless_asked_to_embed_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = craft_session(tmp.path(), "t", DecidedBy::Value);
+    let file = dir.join("train.jsonl");
+    let out = dreamscope()
+        .arg("export")
+        .arg(&dir)
+        .args(["--format", "training", "-o"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let line: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(&file).unwrap().trim()).unwrap();
+    let image = line["image"].as_str().unwrap();
+    assert!(
+        std::path::Path::new(image).is_relative(),
+        "inside the folder written to: {image}"
+    );
+    let png = base64::engine::general_purpose::STANDARD
+        .decode(TINY_PNG)
+        .unwrap();
+    assert_eq!(std::fs::read(dir.join(image)).unwrap(), png);
 }
 
 fn reward_likes(marker: &'static str) -> Rule {

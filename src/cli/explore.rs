@@ -49,8 +49,9 @@ pub struct ExploreArgs {
     /// Only shard I of N (1-based) of the seeds, for a batch array.
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
-    /// How often each interaction is drawn.
-    #[arg(long, default_value = "click=0.6,hover=0.17,type=0.15,select=0.08")]
+    /// How often each interaction is drawn (the default keeps about the
+    /// paper's share of clicks: hovers that change nothing are dropped).
+    #[arg(long, default_value = "click=0.76,hover=0.08,type=0.1,select=0.06")]
     mix: String,
     /// Makes the walks' choices repeatable.
     #[arg(long, default_value_t = 0, value_name = "S")]
@@ -70,9 +71,13 @@ pub struct ExploreArgs {
     #[arg(long)]
     offline: bool,
     /// Prompt templates to use instead of the built-ins (DIR/NAME.txt, e.g.
-    /// describer_system.txt; `dreamscope prompts --dump DIR` writes them out).
+    /// describer_change.txt; `dreamscope prompts --dump DIR` writes them out).
     #[arg(long, value_name = "DIR")]
     prompts: Option<PathBuf>,
+    /// Put each screenshot into train.jsonl as base64 PNG instead of its
+    /// path (as `export --format training --embed-images`).
+    #[arg(long)]
+    embed_images: bool,
     #[command(flatten)]
     browser: BrowserArgs,
 }
@@ -163,7 +168,8 @@ fn models(args: &ExploreArgs) -> anyhow::Result<Models> {
     let what = format!(
         "describer {}, queries {}",
         if config.is_offline(RoleName::Describer) {
-            "OFFLINE (from the observed difference)".to_string()
+            "OFFLINE (lexical: worded from the element lists' difference, no screenshots)"
+                .to_string()
         } else {
             roles.describe(RoleName::Describer)
         },
@@ -235,7 +241,7 @@ pub async fn run(args: ExploreArgs) -> anyhow::Result<ExitCode> {
         _ = tokio::signal::ctrl_c() => None,
     };
     super::progress::finish();
-    let summary = finish(&run.store())?;
+    let summary = finish(&run.store(), args.embed_images)?;
     for server in servers {
         server.shutdown().await;
     }
@@ -338,9 +344,9 @@ fn on_event(event: ExploreEvent) {
 }
 
 /// Writes `train.jsonl` and `summary.json` from the journal.
-fn finish(store: &Store) -> anyhow::Result<Summary> {
+fn finish(store: &Store, embed_images: bool) -> anyhow::Result<Summary> {
     let mut summary = Summary::default();
-    store.write_training(|r| summary.count(r))?;
+    store.write_training(embed_images, |r| summary.count(r))?;
     summary.count_walk_ends(store.dir())?;
     let path = store.dir().join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)

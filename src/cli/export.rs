@@ -34,6 +34,10 @@ pub struct ExportArgs {
     /// Replace an existing output file.
     #[arg(long, requires = "output")]
     force: bool,
+    /// With --format training: put each screenshot in as base64 PNG instead
+    /// of its path (as `explore --embed-images`).
+    #[arg(long)]
+    embed_images: bool,
 }
 
 fn jsonl<T: serde::Serialize>(items: &[T]) -> anyhow::Result<String> {
@@ -60,7 +64,21 @@ pub fn run(args: ExportArgs) -> anyhow::Result<ExitCode> {
     let (text, count) = match args.format {
         Format::Html => (html::render(&session)?, session.step_count()),
         Format::Training => {
-            let items = training::training_instances(&session)?;
+            // Paths resolve from the folder the instances are written to.
+            let base = match &args.output {
+                Some(out) => out
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."))
+                    .to_path_buf(),
+                None => PathBuf::from("."),
+            };
+            let form = if args.embed_images {
+                training::ImageForm::Base64
+            } else {
+                training::ImageForm::Path { base: &base }
+            };
+            let items = training::training_instances(&session, form)?;
             (jsonl(&items)?, items.len())
         }
         Format::Intrinsic => {

@@ -33,9 +33,7 @@ pub struct Description {
 pub enum DescribeError {
     #[error(transparent)]
     Model(#[from] LlmError),
-    #[error(
-        "the describer's answer has no {missing} line (`Element: ...` then `Change: ...`): {raw:?}"
-    )]
+    #[error("the describer's answer has no {missing} line (`{missing}: ...`): {raw:?}")]
     Unreadable { missing: &'static str, raw: String },
 }
 
@@ -246,32 +244,75 @@ pub struct ModelDescriber {
 }
 
 impl ModelDescriber {
-    pub fn messages(&self, t: &Transition<'_>) -> Vec<Message> {
-        let image = |obs: &Observation| {
-            obs.screenshot
-                .as_ref()
-                .filter(|_| self.images)
-                .map(|s| Part::Image {
-                    png: Png(std::sync::Arc::new(s.png.clone())),
-                    detail: self.detail,
-                })
-        };
+    /// The screenshot before with a red box around the element acted on;
+    /// the plain screenshot when it cannot be marked (the element is out of
+    /// the picture, or the image is not a PNG the marker reads).
+    pub fn boxed_before(&self, t: &Transition<'_>) -> Option<Png> {
+        let shot = t.before.screenshot.as_ref().filter(|_| self.images)?;
+        let png = super::mark::marked_screenshot(&shot.png, t.before, &t.element.bbox)
+            .unwrap_or_else(|| {
+                tracing::debug!(
+                    "explore: {} could not be boxed on the screenshot; it goes plain",
+                    t.element
+                );
+                shot.png.clone()
+            });
+        Some(Png(std::sync::Arc::new(png)))
+    }
+
+    /// Both requests begin alike (the boxed page before), so a provider's
+    /// prompt cache serves the second.
+    fn opening(&self, boxed: Option<&Png>, what: &str) -> Vec<Part> {
+        let mut parts = Vec::new();
+        if !self.images {
+            parts.push(Part::Text(format!(
+                "The screenshots are left out (this model reads text only): {what}"
+            )));
+        }
+        parts.push(Part::Text(
+            "The page before the interaction (the red rectangle marks the element acted on):"
+                .into(),
+        ));
+        parts.extend(boxed.map(|png| Part::Image {
+            png: png.clone(),
+            detail: self.detail,
+        }));
+        parts
+    }
+
+    /// The request that names the element: the boxed page before, then the
+    /// `describer_element` template.
+    pub fn element_messages(&self, t: &Transition<'_>, boxed: Option<&Png>) -> Vec<Message> {
+        let mut parts = self.opening(boxed, "name the element from its line in the element list.");
+        parts.push(Part::Text(self.prompts.describer_element(
+            &t.action.to_string(),
+            &t.element.to_string(),
+            &t.before.url,
+        )));
+        vec![Message::user(parts)]
+    }
+
+    /// The request that describes the change: the boxed page before, the
+    /// page after, then the `describer_change` template.
+    pub fn change_messages(&self, t: &Transition<'_>, boxed: Option<&Png>) -> Vec<Message> {
         let difference = if t.diff.is_empty() {
             "Nothing in the element list changed.".to_string()
         } else {
             observed_change(t.before, t.after)
         };
-        let mut parts = vec![Part::Text(self.prompts.describer_system())];
-        if !self.images {
-            parts.push(Part::Text(
-                "The screenshots are left out (this model reads text only): describe from what changed in the element list.".into(),
-            ));
-        }
-        parts.push(Part::Text("The page before the interaction:".into()));
-        parts.extend(image(t.before));
+        let mut parts = self.opening(boxed, "describe from what changed in the element list.");
         parts.push(Part::Text("The page after the interaction:".into()));
-        parts.extend(image(t.after));
-        parts.push(Part::Text(self.prompts.describer_user(
+        parts.extend(
+            t.after
+                .screenshot
+                .as_ref()
+                .filter(|_| self.images)
+                .map(|s| Part::Image {
+                    png: Png(std::sync::Arc::new(s.png.clone())),
+                    detail: self.detail,
+                }),
+        );
+        parts.push(Part::Text(self.prompts.describer_change(
             &t.action.to_string(),
             &t.element.to_string(),
             &t.before.url,
@@ -279,6 +320,18 @@ impl ModelDescriber {
             &difference,
         )));
         vec![Message::user(parts)]
+    }
+
+    async fn ask(&self, messages: Vec<Message>) -> Result<(String, LlmTotals), DescribeError> {
+        let mut request = ChatRequest::new("describer", messages);
+        request.temperature = Some(self.temperature);
+        request.max_tokens = Some(self.max_tokens);
+        let response = self.model.complete(&request).await?;
+        let spent = spent(&request, &response);
+        Ok((
+            response.choices.into_iter().next().unwrap_or_default(),
+            spent,
+        ))
     }
 }
 
@@ -292,17 +345,28 @@ impl Describer for ModelDescriber {
         true
     }
 
+    /// Two requests, one per question, sent together: each question gets
+    /// its own instructions and its own answer (as the paper's pipeline
+    /// asks them), so neither answer is shaped by the other's format.
     async fn describe(
         &self,
         t: &Transition<'_>,
     ) -> Result<(Description, LlmTotals), DescribeError> {
-        let mut request = ChatRequest::new("describer", self.messages(t));
-        request.temperature = Some(self.temperature);
-        request.max_tokens = Some(self.max_tokens);
-        let response = self.model.complete(&request).await?;
-        let spent = spent(&request, &response);
-        let raw = response.choices.into_iter().next().unwrap_or_default();
-        Ok((parse_description(&raw)?, spent))
+        let boxed = self.boxed_before(t);
+        let (element, change) = futures::future::join(
+            self.ask(self.element_messages(t, boxed.as_ref())),
+            self.ask(self.change_messages(t, boxed.as_ref())),
+        )
+        .await;
+        let ((element_raw, mut spent), (change_raw, change_spent)) = (element?, change?);
+        spent.add(&change_spent);
+        Ok((
+            Description {
+                element: parse_labelled(&element_raw, "element")?,
+                change: parse_labelled(&change_raw, "change")?,
+            },
+            spent,
+        ))
     }
 }
 
@@ -339,9 +403,9 @@ fn labelled(line: &str) -> Option<(&'static str, &str)> {
     None
 }
 
-/// Reads `Element: ...` and `Change: ...` (the change may run over several
-/// lines) from a describer's answer, code fences and Markdown bold allowed.
-pub fn parse_description(raw: &str) -> Result<Description, DescribeError> {
+/// The `Element: ...` and `Change: ...` parts of an answer, when present
+/// and not empty (the change may run over several lines).
+fn read_labels(raw: &str) -> (Option<String>, Option<String>) {
     let mut element: Option<String> = None;
     let mut change: Option<Vec<String>> = None;
     let mut in_change = false;
@@ -374,21 +438,29 @@ pub fn parse_description(raw: &str) -> Result<Description, DescribeError> {
             None => s.to_string(),
         }
     };
-    let element = element
-        .map(|e| clean(&e))
-        .filter(|e| !e.is_empty())
-        .ok_or_else(|| DescribeError::Unreadable {
-            missing: "Element",
-            raw: raw.to_string(),
-        })?;
+    let element = element.map(|e| clean(&e)).filter(|e| !e.is_empty());
     let change = change
         .map(|lines| clean(&lines.join(" ")))
-        .filter(|c| !c.is_empty())
-        .ok_or_else(|| DescribeError::Unreadable {
-            missing: "Change",
-            raw: raw.to_string(),
-        })?;
-    Ok(Description { element, change })
+        .filter(|c| !c.is_empty());
+    (element, change)
+}
+
+fn unreadable(missing: &'static str, raw: &str) -> DescribeError {
+    DescribeError::Unreadable {
+        missing,
+        raw: raw.to_string(),
+    }
+}
+
+/// Reads the one part a request asks for (`label` is `element` or
+/// `change`), code fences and Markdown bold allowed.
+pub fn parse_labelled(raw: &str, label: &str) -> Result<String, DescribeError> {
+    let (element, change) = read_labels(raw);
+    if label == "element" {
+        element.ok_or_else(|| unreadable("Element", raw))
+    } else {
+        change.ok_or_else(|| unreadable("Change", raw))
+    }
 }
 
 #[cfg(test)]
@@ -396,6 +468,14 @@ mod tests {
     use super::*;
     use crate::domain::{ElementId, Rect, Scroll};
     use proptest::prelude::*;
+
+    /// Both parts from one answer, as the two readers see it.
+    fn parse_description(raw: &str) -> Result<Description, DescribeError> {
+        Ok(Description {
+            element: parse_labelled(raw, "element")?,
+            change: parse_labelled(raw, "change")?,
+        })
+    }
 
     #[test]
     fn answers_as_models_write_them_are_read() {
@@ -464,19 +544,31 @@ mod tests {
                 .filter(|p| matches!(p, Part::Image { .. }))
                 .count()
         };
-        assert_eq!(count(&d.messages(&t)), 2);
+        let boxed = d.boxed_before(&t);
+        assert_eq!(count(&d.element_messages(&t, boxed.as_ref())), 1);
+        assert_eq!(count(&d.change_messages(&t, boxed.as_ref())), 2);
         d.images = false;
-        let m = d.messages(&t);
-        assert_eq!(count(&m), 0);
-        assert!(m[0].text().contains("reads text only"), "{}", m[0].text());
+        let boxed = d.boxed_before(&t);
+        assert_eq!(boxed, None);
+        for m in [
+            d.element_messages(&t, boxed.as_ref()),
+            d.change_messages(&t, boxed.as_ref()),
+        ] {
+            assert_eq!(count(&m), 0);
+            assert!(m[0].text().contains("reads text only"), "{}", m[0].text());
+        }
     }
 
     #[test]
     fn answers_without_both_lines_are_errors_that_say_which() {
-        let e = parse_description("Change: the menu opens").unwrap_err();
+        let e = parse_labelled("Change: the menu opens", "element").unwrap_err();
         assert!(e.to_string().contains("no Element line"), "{e}");
-        let e = parse_description("Element: the menu\nChange:   ").unwrap_err();
+        let e = parse_labelled("Element: the menu\nChange:   ", "change").unwrap_err();
         assert!(e.to_string().contains("no Change line"), "{e}");
+        assert_eq!(
+            parse_labelled("Change: the menu opens", "change").unwrap(),
+            "the menu opens"
+        );
         assert!(parse_description("").is_err());
     }
 

@@ -8,6 +8,7 @@
 
 pub mod blocked;
 pub mod describe;
+pub mod mark;
 pub mod phrasing;
 pub mod query;
 pub mod seeds;

@@ -9,7 +9,8 @@
 //! - `images/`: the screenshots before and after each transition.
 //! - `train.jsonl`: the instances in the public Dreamer data's fields
 //!   (`prompt`, `image`, `response`, `action`), `image` a path relative to
-//!   the folder. Rewritten from the journal at the end of every run.
+//!   the folder (or the PNG in base64 when asked). Rewritten from the
+//!   journal at the end of every run.
 //! - `summary.json`: the counts of [`Summary`](super::summary::Summary).
 //!
 //! A torn last line (the run was killed while writing it) is cut off when
@@ -20,6 +21,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead as _, BufReader, BufWriter, Seek as _, SeekFrom, Write as _};
 use std::path::{Path, PathBuf};
 
+use base64::Engine as _;
 use serde::{Deserialize, Serialize};
 
 use super::describe::Description;
@@ -431,8 +433,14 @@ impl Store {
 
     /// Rewrites `train.jsonl` from the journal, handing each transition's
     /// head to `each` on the way (one pass, however big the journal);
-    /// returns the number of instances.
-    pub fn write_training(&self, mut each: impl FnMut(&RecordHead)) -> Result<usize, StoreError> {
+    /// returns the number of instances. `image` is the screenshot's path
+    /// relative to the folder, or with `embed_images` the PNG itself in
+    /// base64 (the public Dreamer data's form; one file to move, but large).
+    pub fn write_training(
+        &self,
+        embed_images: bool,
+        mut each: impl FnMut(&RecordHead),
+    ) -> Result<usize, StoreError> {
         let path = self.dir.join("train.jsonl");
         let tmp = self.dir.join("train.jsonl.tmp");
         let file = File::create(&tmp).map_err(io("write", &tmp))?;
@@ -441,9 +449,21 @@ impl Store {
         let mut failure = None;
         read_lines(&self.dir.join("transitions.jsonl"), |r: RecordHead| {
             each(&r);
+            let image = if embed_images {
+                let png = self.dir.join(&r.before.image);
+                match std::fs::read(&png) {
+                    Ok(bytes) => base64::engine::general_purpose::STANDARD.encode(bytes),
+                    Err(e) => {
+                        failure.get_or_insert(io("read", &png)(e));
+                        return;
+                    }
+                }
+            } else {
+                r.before.image
+            };
             let instance = Instance {
                 prompt: r.prompt,
-                image: r.before.image,
+                image,
                 response: r.response,
                 action: r.interaction.upper().to_string(),
             };
@@ -453,12 +473,12 @@ impl Store {
             match written {
                 Ok(()) => count += 1,
                 Err(e) => {
-                    failure.get_or_insert(e);
+                    failure.get_or_insert(io("write", &tmp)(e));
                 }
             }
         })?;
         if let Some(e) = failure {
-            return Err(io("write", &tmp)(e));
+            return Err(e);
         }
         out.flush().map_err(io("write", &tmp))?;
         drop(out);
@@ -581,7 +601,10 @@ mod tests {
         assert_eq!(resume.per_host["127.0.0.1:9"], 2);
         store.append(&record("s0000-w000-002", 2)).unwrap();
         let mut steps = Vec::new();
-        assert_eq!(store.write_training(|r| steps.push(r.step)).unwrap(), 3);
+        assert_eq!(
+            store.write_training(false, |r| steps.push(r.step)).unwrap(),
+            3
+        );
         assert_eq!(steps, [0, 1, 2]);
         let train = std::fs::read_to_string(tmp.path().join("train.jsonl")).unwrap();
         let first: serde_json::Value = serde_json::from_str(train.lines().next().unwrap()).unwrap();

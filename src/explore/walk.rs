@@ -67,14 +67,19 @@ pub struct ActionMix {
 }
 
 impl Default for ActionMix {
-    /// Weighted like the paper's data: clicks far ahead, then hovers and
-    /// typing, then selects.
+    /// Draw weights that make the KEPT instances about as click-heavy as the
+    /// paper's data (84 % click, 7.6 % hover, 6.9 % type, 1.5 % select),
+    /// measured on the sandbox with a describer that sees pixels. The draw
+    /// is not the outcome: a hover is kept only when it changed something
+    /// (about half the time; offline, where only the element list counts,
+    /// almost never), while typing is nearly always kept and a page
+    /// without a select hands its share to the other interactions.
     fn default() -> ActionMix {
         ActionMix {
-            click: 0.60,
-            hover: 0.17,
-            type_: 0.15,
-            select: 0.08,
+            click: 0.76,
+            hover: 0.08,
+            type_: 0.10,
+            select: 0.06,
         }
     }
 }

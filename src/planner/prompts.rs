@@ -40,8 +40,8 @@ pub const NAMES: [&str; 19] = [
     "rerank_system",
     "rerank_user",
     "value_user",
-    "describer_system",
-    "describer_user",
+    "describer_element",
+    "describer_change",
     "explore_query",
 ];
 
@@ -64,8 +64,8 @@ pub fn builtin(name: &str) -> &'static str {
         "rerank_system" => include_str!("prompts/rerank_system.txt"),
         "rerank_user" => include_str!("prompts/rerank_user.txt"),
         "value_user" => include_str!("prompts/value_user.txt"),
-        "describer_system" => include_str!("prompts/describer_system.txt"),
-        "describer_user" => include_str!("prompts/describer_user.txt"),
+        "describer_element" => include_str!("prompts/describer_element.txt"),
+        "describer_change" => include_str!("prompts/describer_change.txt"),
         "explore_query" => include_str!("prompts/explore_query.txt"),
         _ => "",
     }
@@ -96,7 +96,8 @@ pub fn placeholders(name: &str) -> &'static [&'static str] {
         "world_model_dreamer" => &["earlier", "description"],
         "reward_user" => &["trajectory"],
         "rerank_user" => &["action", "target"],
-        "describer_user" => &["action", "element", "url_before", "url_after", "difference"],
+        "describer_element" => &["action", "element", "url"],
+        "describer_change" => &["action", "element", "url_before", "url_after", "difference"],
         "explore_query" => &["url", "title", "field"],
         _ => &[],
     }
@@ -491,11 +492,17 @@ impl Prompts {
 /// The explorer's templates (`dreamscope explore`), filled here so a
 /// prompt directory overrides them like every other template.
 impl Prompts {
-    pub fn describer_system(&self) -> String {
-        self.fill("describer_system", &[])
+    /// The request that names the element acted on (the screenshot before,
+    /// with the element boxed, comes first).
+    pub fn describer_element(&self, action: &str, element: &str, url: &str) -> String {
+        self.fill(
+            "describer_element",
+            &[("action", action), ("element", element), ("url", url)],
+        )
     }
 
-    pub fn describer_user(
+    /// The request that describes the change (both screenshots come first).
+    pub fn describer_change(
         &self,
         action: &str,
         element: &str,
@@ -504,7 +511,7 @@ impl Prompts {
         difference: &str,
     ) -> String {
         self.fill(
-            "describer_user",
+            "describer_change",
             &[
                 ("action", action),
                 ("element", element),

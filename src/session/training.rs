@@ -5,10 +5,13 @@
 //! dataset `osunlp/Dreamer-V1-Data`, which trained `osunlp/Dreamer-7B`):
 //! one object per instance with exactly its four fields, `prompt` (text with
 //! an `<image>` placeholder where the screenshot goes, asking what one would
-//! see after an action on a described element), `image` (the screenshot as
-//! base64 PNG), `response` (the description of the change) and `action` (the
+//! see after an action on a described element), `image` (the screenshot: a
+//! path to its file by default, as `dreamscope explore` writes it, or the PNG
+//! in base64 as the public data has it), `response` (the description of the change) and `action` (the
 //! action type in capitals, `CLICK`, `TYPE`, ...). We match those field
 //! names and that prompt shape; our prompt wording is our own.
+
+use std::path::Path;
 
 use base64::Engine as _;
 use serde::{Deserialize, Serialize};
@@ -21,7 +24,8 @@ use crate::domain::{Action, Observation};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingInstance {
     pub prompt: String,
-    /// The screenshot before the action, base64 PNG (no data: prefix).
+    /// The screenshot before the action: its file's path, or base64 PNG
+    /// (no data: prefix) with [`ImageForm::Base64`].
     pub image: String,
     pub response: String,
     /// The action type, upper case: `CLICK`, `TYPE`, `HOVER`, `SELECT`, ...
@@ -89,9 +93,46 @@ pub fn describe_change(d: &ObservationDiff) -> String {
     }
 }
 
+/// How an instance carries its screenshot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageForm<'a> {
+    /// The screenshot file's path: relative to `base` (the folder the
+    /// instances are written to) when the file lies under it, else absolute,
+    /// so the path resolves from where the instances are read.
+    Path { base: &'a Path },
+    /// The PNG itself, base64: one file to move, many times larger.
+    Base64,
+}
+
+/// The screenshot `shot` in `form`.
+fn image_field(
+    session: &Session,
+    shot: &Path,
+    form: ImageForm<'_>,
+) -> Result<String, SessionError> {
+    match form {
+        ImageForm::Base64 => {
+            Ok(base64::engine::general_purpose::STANDARD.encode(session.read_shot(shot)?))
+        }
+        ImageForm::Path { base } => {
+            let file = shot
+                .canonicalize()
+                .map_err(SessionError::io("find the screenshot", shot))?;
+            let relative = base
+                .canonicalize()
+                .ok()
+                .and_then(|b| file.strip_prefix(b).ok().map(Path::to_path_buf));
+            Ok(relative.unwrap_or(file).to_string_lossy().into_owned())
+        }
+    }
+}
+
 /// One instance per executed step that has a screenshot before and the
 /// comparison after (stop actions change nothing and are left out).
-pub fn training_instances(session: &Session) -> Result<Vec<TrainingInstance>, SessionError> {
+pub fn training_instances(
+    session: &Session,
+    form: ImageForm<'_>,
+) -> Result<Vec<TrainingInstance>, SessionError> {
     let mut out = Vec::new();
     for view in session.steps() {
         let (Some(report), Some(obs), Some(shot)) =
@@ -106,13 +147,13 @@ pub fn training_instances(session: &Session) -> Result<Vec<TrainingInstance>, Se
         if !report.executed || action.is_stop() {
             continue;
         }
-        let png = session.read_shot(shot)?;
+        let image = image_field(session, shot, form)?;
         out.push(TrainingInstance {
             prompt: format!(
                 "Below is current screenshot <image> . Please describe what you would see after {}.",
                 describe_target(action, obs)
             ),
-            image: base64::engine::general_purpose::STANDARD.encode(png),
+            image,
             response: describe_change(&comparison.actual),
             action: action.kind().verb().to_ascii_uppercase(),
         });
