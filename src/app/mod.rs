@@ -264,10 +264,12 @@ fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
     let Some(asking) = state.asking.as_mut() else {
         return Vec::new();
     };
+    // The run loop does not read the effects of a refined-out candidate (it
+    // sends "nothing known" for it): picking one is read like an edit.
     let index = state
         .candidates
         .iter()
-        .position(|c| c.action == pick.action);
+        .position(|c| c.action == pick.action && !c.refined_out);
     let known = index.and_then(|i| asking.effects.get(i)).cloned();
     if known.is_none() && pick::reads_page(&pick.action) {
         state.tickets += 1;

@@ -147,12 +147,12 @@ fn ask(verdict: GateVerdict) -> Msg {
             decided_by: DecidedBy::Value,
             verdict,
         }),
+        // Neither link submits anything: what the browser says of plain links.
+        effects: vec![ActionEffects::default(); 2],
     }
 }
 
 pub fn asking(autonomy: Autonomy) -> State {
-        // Neither link submits anything: what the browser says of plain links.
-        effects: vec![ActionEffects::default(); 2],
     let mut state = planned(autonomy);
     let effects = update(
         &mut state,
@@ -294,12 +294,8 @@ fn an_override_with_a_bad_action_shows_the_error_and_executes_nothing() {
         update(&mut state, special(Key::Backspace));
     }
     type_text(&mut state, "type [1] [voltra] [1]");
-    let effects = update(&mut state, special(Key::Enter));
-    let (action, by) = executes(&effects).expect("the edited action");
-    assert_eq!(action.to_string(), "type [1] [voltra] [1]");
-    assert_eq!(by, DecidedBy::Human);
     // No candidate types there: the browser is asked what it triggers first.
-    assert!(state.ui.overlay.is_none());
+    let effects = update(&mut state, special(Key::Enter));
     let [
         Effect::Assess {
             step: 1,
@@ -320,6 +316,10 @@ fn an_override_with_a_bad_action_shows_the_error_and_executes_nothing() {
             effects: ActionEffects::default(),
         },
     );
+    let (action, by) = executes(&effects).expect("the edited action");
+    assert_eq!(action.to_string(), "type [1] [voltra] [1]");
+    assert_eq!(by, DecidedBy::Human);
+    assert!(state.ui.overlay.is_none());
 }
 
 #[test]
@@ -998,4 +998,33 @@ fn a_persons_yes_to_a_step_with_no_value_is_decided_by_the_person() {
     let mut state = planned_blind(Autonomy::Auto);
     let effects = update(&mut state, ask_blind(GateVerdict::Execute));
     assert_eq!(executes(&effects).map(|e| e.1), Some(DecidedBy::Prior));
+}
+
+#[test]
+fn picking_a_refined_out_candidate_asks_the_browser_first() {
+    let mut state = asking(Autonomy::Manual);
+    update(
+        &mut state,
+        Msg::Plan {
+            step: 1,
+            event: PlanEvent::Refined {
+                kept: vec![0],
+                readable: true,
+            },
+        },
+    );
+    update(&mut state, key('j'));
+    assert_eq!(state.ui.selected, 1);
+    // Its effects in the question are "nothing known", not what it triggers.
+    let ticket = assess_asked(&update(&mut state, key('a')));
+    let effects = update(
+        &mut state,
+        Msg::Assessed {
+            step: 1,
+            ticket,
+            effects: places_the_order(),
+        },
+    );
+    assert!(effects.is_empty());
+    assert!(matches!(state.ui.overlay, Some(Overlay::ConfirmPick(_))));
 }

@@ -664,10 +664,10 @@ fn phase_text(state: &State) -> String {
             });
             format!("simulating {done}/{total}")
         }
-        Phase::Checking => "reading what your pick triggers".into(),
         Phase::Asking => "waiting for you".into(),
         Phase::Expanding => "expanding depth".into(),
         Phase::Resimulating => "resimulating".into(),
+        Phase::Checking => "reading what your pick triggers".into(),
         Phase::Executing => "executing".into(),
         Phase::Ended => "ended".into(),
     }
@@ -920,6 +920,9 @@ fn editor_box(
             error,
         );
     }
+    let _ = state;
+}
+
 /// A person's risky pick: what the gate says it may do, and the yes it needs.
 fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app::ConfirmPick) {
     let t = look.theme;
@@ -949,9 +952,6 @@ fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app::ConfirmPic
         ),
         area,
     );
-}
-
-    let _ = state;
 }
 
 fn confirm_quit(frame: &mut Frame, look: &Look) {
