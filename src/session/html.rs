@@ -203,7 +203,7 @@ fn candidate(h: &mut String, c: &CandidateReport, chosen: Option<&str>) {
                 escape(&s.change)
             );
         }
-        let unreadable = t.samples.iter().filter(|s| s.value().is_none()).count();
+        let unreadable = t.samples.iter().filter(|s| !s.readable()).count();
         let _ = write!(
             h,
             "<b>score {}</b> ({} samples{})",
