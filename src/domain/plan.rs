@@ -290,6 +290,24 @@ mod tests {
     }
 
     #[test]
+    fn by_the_reference_s_rule_an_unreadable_sample_scores_zero_and_stays_unreadable() {
+        let mut samples = vec![sample(Some(Verdict::Success), None), sample(None, None)];
+        ScoreSample::apply(&mut samples, UnreadableRewards::Zero);
+        let t = Trajectory {
+            samples: samples.clone(),
+            ..Trajectory::new()
+        };
+        assert_eq!(t.score(), Some(0.5), "(1 + 0) / 2");
+        assert_eq!(t.unreadable_samples(), 1);
+        ScoreSample::apply(&mut samples, UnreadableRewards::Skip);
+        let t = Trajectory {
+            samples,
+            ..Trajectory::new()
+        };
+        assert_eq!(t.score(), Some(1.0), "skip leaves it out");
+    }
+
+    #[test]
     fn value_is_the_mean_over_trajectories() {
         let c = candidate(1, 1, 0, &[1.0, 0.5, 0.0]);
         assert_eq!(c.value(), Some(0.5));
