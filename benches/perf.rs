@@ -809,7 +809,8 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
                     candidate: c,
                     trajectory: t,
                     step: ImaginedStep {
-                        action: action.clone(),
+                        action: Some(action.clone()),
+                        said: None,
                         change: change.clone(),
                     },
                 })?;
@@ -867,7 +868,8 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
                     trajectories: (0..3)
                         .map(|_| TrajectoryReport {
                             steps: vec![ImaginedStep {
-                                action: a.clone(),
+                                action: Some(a.clone()),
+                                said: None,
                                 change: change.clone(),
                             }],
                             score: Some(0.6),
@@ -1016,9 +1018,10 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
             trajectories: (0..3)
                 .map(|t| Trajectory {
                     steps: vec![ImaginedStep {
-                        action: Action::Click {
+                        action: Some(Action::Click {
                             id: ElementId(c * 97 + 1),
-                        },
+                        }),
+                        said: None,
                         change: format!("State changes: page {c}.{t} opens with \"Add to cart\""),
                     }],
                     samples: (0..10).map(|i| sample(c + t + i)).collect(),

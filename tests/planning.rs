@@ -166,13 +166,17 @@ fn deeper_script(next: &'static [&'static str]) -> Script {
                         .collect()
                 }),
         )
-        .rule(Rule::role("reward").and_containing("hat ").reply_with(|r| {
-            vec![
+        .rule(
+            Rule::role("reward")
+                .and_containing("Predicted change: hat ")
+                .reply_with(|r| {
+                    vec![
                 "Thoughts: a hat.\nStatus: \"success\"\nOn the right track to success: \"yes\""
                     .to_string();
                 r.n as usize
             ]
-        }))
+                }),
+        )
 }
 
 fn with_base(extra: Script) -> Script {
@@ -255,7 +259,7 @@ async fn identical_trajectories_share_each_deeper_request_until_their_samples_di
     let second: Vec<String> = hats
         .trajectories
         .iter()
-        .map(|t| format!("{} / {}", t.steps[1].action, t.steps[1].change))
+        .map(|t| format!("{} / {}", t.steps[1].text(), t.steps[1].change))
         .collect();
     assert_eq!(
         second,
@@ -343,7 +347,7 @@ async fn reactive_vote_picks_the_most_frequent_and_simulates_nothing() {
 async fn rerank_scores_candidates_directly() {
     let server = ScriptedServer::start(
         Script::new()
-            .rule(Rule::role("reward").and_containing("1. click [2]").reply([
+            .rule(Rule::role("reward").and_containing("PROPOSED ACTION: click [2]").reply([
                 "Thoughts: yes\nStatus: \"success\"\nOn the right track to success: \"yes\"",
             ]))
             .rule(Rule::role("reward").reply([

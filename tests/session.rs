@@ -104,7 +104,8 @@ fn candidate(action: Action, value: f64, change: &str) -> CandidateReport {
         refined_out: false,
         trajectories: vec![TrajectoryReport {
             steps: vec![ImaginedStep {
-                action,
+                action: Some(action),
+                said: None,
                 change: change.into(),
             }],
             score: Some(value),

@@ -100,7 +100,8 @@ pub fn step_events(step: u32) -> Vec<PlanEvent> {
             candidate: 0,
             trajectory: 0,
             step: ImaginedStep {
-                action: Action::Click { id: ElementId(1) },
+                action: Some(Action::Click { id: ElementId(1) }),
+                said: None,
                 change: "State changes: the \"Voltra Portable Charger\" product page opens".into(),
             },
         },
@@ -113,7 +114,8 @@ pub fn step_events(step: u32) -> Vec<PlanEvent> {
             candidate: 1,
             trajectory: 0,
             step: ImaginedStep {
-                action: Action::Click { id: ElementId(2) },
+                action: Some(Action::Click { id: ElementId(2) }),
+                said: None,
                 change: "State changes: the cart opens, empty".into(),
             },
         },
@@ -344,9 +346,10 @@ fn expand_asks_the_decider_and_waits_for_it() {
         candidate: 0,
         trajectory: 0,
         step: ImaginedStep {
-            action: Action::Stop {
+            action: Some(Action::Stop {
                 answer: "found".into(),
-            },
+            }),
+            said: None,
             change: String::new(),
         },
     };

@@ -9,9 +9,51 @@ use super::action::Action;
 /// it predicted for it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ImaginedStep {
-    pub action: Action,
+    /// The action in the grammar: the candidate (an action of the real page)
+    /// or an imagined `stop`. `None` for an action the imagined policy named
+    /// in words, or one it wrote that could not be read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action: Option<Action>,
+    /// The imagined policy's sentence for an action after the first ("click
+    /// the 'Add to cart' button"): the imagined page has no element ids, and
+    /// an id of the real page may name another element there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub said: Option<String>,
     /// The predicted change ("State changes: ..."), as the world model wrote it.
     pub change: String,
+}
+
+impl ImaginedStep {
+    /// A step of the grammar's action (the candidate, or an imagined stop).
+    pub fn acting(action: Action, change: impl Into<String>) -> ImaginedStep {
+        ImaginedStep {
+            action: Some(action),
+            said: None,
+            change: change.into(),
+        }
+    }
+
+    /// A step the imagined policy named in words.
+    pub fn saying(words: impl Into<String>, change: impl Into<String>) -> ImaginedStep {
+        ImaginedStep {
+            action: None,
+            said: Some(words.into()),
+            change: change.into(),
+        }
+    }
+
+    /// How the step reads: the action's canonical text or the sentence.
+    pub fn text(&self) -> String {
+        match (&self.action, &self.said) {
+            (Some(action), _) => action.to_string(),
+            (None, Some(words)) => words.clone(),
+            (None, None) => "(unreadable imagined action)".to_string(),
+        }
+    }
+
+    pub fn is_stop(&self) -> bool {
+        self.action.as_ref().is_some_and(Action::is_stop)
+    }
 }
 
 /// The reward model's verdict in one sample.
@@ -114,7 +156,7 @@ impl Trajectory {
 
     /// Whether the imagined path ended with a stop.
     pub fn stopped(&self) -> bool {
-        self.steps.last().is_some_and(|s| s.action.is_stop())
+        self.steps.last().is_some_and(ImaginedStep::is_stop)
     }
 }
 

@@ -239,7 +239,8 @@ mod tests {
         Trajectory {
             steps: (0..steps)
                 .map(|_| ImaginedStep {
-                    action: Action::GoBack,
+                    action: Some(Action::GoBack),
+                    said: None,
                     change: "the page goes back".into(),
                 })
                 .collect(),

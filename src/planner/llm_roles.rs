@@ -6,10 +6,10 @@ use std::sync::Arc;
 use async_trait::async_trait;
 
 use super::parse;
-use super::prompts::{ImaginedAction, Look, Prompts, Sight, action_description};
+use super::prompts::{Look, Prompts, Sight, action_description};
 use super::roles::{
-    Answer, CallRecord, Policy, Proposal, Refinement, Refiner, Reward, RoleError, StepContext,
-    WorldModel,
+    Answer, CallRecord, ImaginedAction, ImaginedProposal, Policy, Proposal, Refinement, Refiner,
+    Reward, RoleError, StepContext, WorldModel,
 };
 use crate::domain::{Action, ImaginedStep, ScoreSample, parse_model_output};
 use crate::llm::{ChatModel, ChatRequest, ChatResponse, ImageDetail, Message, Part};
@@ -149,15 +149,15 @@ impl Policy for LlmPolicy {
         ctx: &StepContext,
         chain: &[ImaginedStep],
         n: u32,
-    ) -> Answer<Vec<Proposal>> {
+    ) -> Answer<Vec<ImaginedProposal>> {
         let r = &self.0;
         let messages = r.prompts.policy(ctx, chain, r.look());
         let (response, call) = r.ask("policy", messages, n, r.temperature).await?;
         let proposals = response
             .choices
             .into_iter()
-            .map(|raw| Proposal {
-                parsed: parse_model_output(&raw),
+            .map(|raw| ImaginedProposal {
+                next: parse::imagined_action(&raw),
                 raw,
             })
             .collect();
@@ -189,13 +189,12 @@ impl Refiner for LlmRefiner {
 
 pub struct LlmWorldModel(pub LlmRole);
 
-#[async_trait]
-impl WorldModel for LlmWorldModel {
-    async fn predict(
+impl LlmWorldModel {
+    async fn ask_change(
         &self,
         ctx: &StepContext,
         chain: &[ImaginedStep],
-        action: &Action,
+        action: &ImaginedAction,
         samples: u32,
     ) -> Answer<Vec<String>> {
         let r = &self.0;
@@ -203,12 +202,14 @@ impl WorldModel for LlmWorldModel {
             // Dreamer-7B sees the real screenshot only: the changes
             // predicted for the earlier imagined actions come in words
             // before the sentence about this one.
-            let description = action_description(action, &ctx.observation);
+            let description = match action {
+                ImaginedAction::Real(a) => action_description(a, &ctx.observation),
+                ImaginedAction::Said(words) => words.clone(),
+            };
             r.prompts
                 .world_model_dreamer(ctx, chain, &description, r.look())
         } else {
-            let action = ImaginedAction::Real(action.clone());
-            r.prompts.world_model(ctx, chain, &action, r.look())
+            r.prompts.world_model(ctx, chain, action, r.look())
         };
         let (response, call) = r
             .ask("world_model", messages, samples, r.temperature)
@@ -219,6 +220,31 @@ impl WorldModel for LlmWorldModel {
             .map(|c| parse::state_change(c))
             .collect();
         Ok((changes, vec![call]))
+    }
+}
+
+#[async_trait]
+impl WorldModel for LlmWorldModel {
+    async fn predict(
+        &self,
+        ctx: &StepContext,
+        chain: &[ImaginedStep],
+        action: &Action,
+        samples: u32,
+    ) -> Answer<Vec<String>> {
+        let action = ImaginedAction::Real(action.clone());
+        self.ask_change(ctx, chain, &action, samples).await
+    }
+
+    async fn predict_said(
+        &self,
+        ctx: &StepContext,
+        chain: &[ImaginedStep],
+        words: &str,
+        samples: u32,
+    ) -> Answer<Vec<String>> {
+        let action = ImaginedAction::Said(words.to_string());
+        self.ask_change(ctx, chain, &action, samples).await
     }
 }
 

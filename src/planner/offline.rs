@@ -11,8 +11,8 @@ use std::time::Duration;
 use async_trait::async_trait;
 
 use super::roles::{
-    Answer, Policy, Proposal, Refinement, Refiner, Reward, RoleError, RoleNames, Roles,
-    StepContext, WorldModel,
+    Answer, ImaginedAction, ImaginedProposal, Policy, Proposal, Refinement, Refiner, Reward,
+    RoleError, RoleNames, Roles, StepContext, WorldModel,
 };
 use crate::domain::{
     Action, Element, ImaginedStep, Observation, ScoreSample, ScrollDirection, Verdict,
@@ -253,7 +253,7 @@ impl Policy for OfflinePolicy {
         ctx: &StepContext,
         chain: &[ImaginedStep],
         n: u32,
-    ) -> Answer<Vec<Proposal>> {
+    ) -> Answer<Vec<ImaginedProposal>> {
         // The imagined page is only text: stop once it covers the task.
         let last = chain.last().map(|s| s.change.as_str()).unwrap_or("");
         let action = if coverage(&ctx.task, last) >= 0.99 {
@@ -261,7 +261,7 @@ impl Policy for OfflinePolicy {
                 answer: String::new(),
             }
         } else {
-            let taken: HashSet<String> = chain.iter().map(|s| s.action.to_string()).collect();
+            let taken: HashSet<String> = chain.iter().map(|s| s.text()).collect();
             scored_actions(ctx)
                 .into_iter()
                 .map(|(a, _)| a)
@@ -270,10 +270,12 @@ impl Policy for OfflinePolicy {
                     answer: String::new(),
                 })
         };
-        // Deterministic: every sample is the same.
-        let proposal = Proposal {
+        // Deterministic: every sample is the same. The offline policy
+        // reads no pictures, so its actions stay those of the real page's
+        // element list, in the grammar.
+        let proposal = ImaginedProposal {
             raw: format!("[offline] imagined next: `{action}`"),
-            parsed: Ok(action),
+            next: Some(ImaginedAction::Real(action)),
         };
         Ok((vec![proposal; n.max(1) as usize], Vec::new()))
     }
@@ -481,7 +483,7 @@ impl Reward for OfflineReward {
     ) -> Answer<Vec<ScoreSample>> {
         let last = trajectory.last();
         let sample = match last {
-            Some(step) if step.action.is_stop() => {
+            Some(step) if step.is_stop() => {
                 let here = coverage(
                     &ctx.task,
                     &format!("{} {}", ctx.observation.title, ctx.observation.url),
@@ -503,7 +505,7 @@ impl Reward for OfflineReward {
             Some(_) => {
                 let text: String = trajectory
                     .iter()
-                    .map(|s| format!("{} {} ", s.action, s.change))
+                    .map(|s| format!("{} {} ", s.text(), s.change))
                     .collect();
                 let c = coverage(&ctx.task, &text);
                 ScoreSample {
@@ -698,7 +700,8 @@ mod tests {
     async fn the_reward_prefers_predictions_that_mention_the_task() {
         let c = ctx("Open the Shoes category", vec![], vec![]);
         let step = |change: &str| ImaginedStep {
-            action: Action::Click { id: ElementId(1) },
+            action: Some(Action::Click { id: ElementId(1) }),
+            said: None,
             change: change.into(),
         };
         let (good, _) = OfflineReward

@@ -1,7 +1,8 @@
 //! Reading the refiner's, world model's and reward model's answers, leniently
 //! (models vary the format) but never by guessing a verdict.
 
-use crate::domain::{ScoreSample, Verdict};
+use super::roles::ImaginedAction;
+use crate::domain::{Action, LEAD_IN, ScoreSample, Verdict, parse_model_output};
 
 /// The kept indices from `Selected actions: 0;2;3` (the last such line);
 /// `None` when there is no such line or it names no valid index.
@@ -18,6 +19,39 @@ pub fn refinement(answer: &str, count: usize) -> Option<Vec<usize>> {
     keep.sort_unstable();
     keep.dedup();
     (!keep.is_empty()).then_some(keep)
+}
+
+/// The imagined policy's next action: an imagined `stop` in the grammar, or
+/// the sentence naming the operation and the element, taken from the code
+/// span after the lead-in phrase (or the line after it); `None` when the
+/// answer has neither, so the trajectory shows an unreadable step.
+pub fn imagined_action(answer: &str) -> Option<ImaginedAction> {
+    if let Ok(stop @ Action::Stop { .. }) = parse_model_output(answer) {
+        return Some(ImaginedAction::Real(stop));
+    }
+    // ASCII lowercasing keeps byte offsets, so a match maps back into `answer`.
+    let lower = answer.to_ascii_lowercase();
+    let at = lower.rfind(&LEAD_IN.to_ascii_lowercase())?;
+    let region = &answer[at + LEAD_IN.len()..];
+    let words = code_span(region).unwrap_or_else(|| region.lines().next().unwrap_or(""));
+    let words = words
+        .trim()
+        .trim_start_matches([':', ' '])
+        .trim_end_matches(['.', ' '])
+        .trim_matches(['"', '\'', '`'])
+        .trim();
+    (!words.is_empty()).then(|| ImaginedAction::Said(words.to_string()))
+}
+
+/// The first non-empty line of the first code span (``` or `) in `text`.
+fn code_span(text: &str) -> Option<&str> {
+    let (fence, start) = match text.find("```") {
+        Some(at) => ("```", at + 3),
+        None => ("`", text.find('`')? + 1),
+    };
+    let rest = &text[start..];
+    let inner = &rest[..rest.find(fence)?];
+    inner.lines().map(str::trim).find(|l| !l.is_empty())
 }
 
 /// What follows `label:` on a line (case-insensitive, markdown emphasis allowed).
@@ -107,6 +141,42 @@ mod tests {
         );
         assert_eq!(refinement("I would keep all of them.", 3), None);
         assert_eq!(refinement("Selected actions: none", 3), None);
+    }
+
+    #[test]
+    fn an_imagined_action_is_read_as_words_or_as_a_stop() {
+        let said = |s: &str| Some(ImaginedAction::Said(s.to_string()));
+        assert_eq!(
+            imagined_action(
+                "The cart now holds the hat. In summary, the next action I will perform is ```click the 'Checkout' link```"
+            ),
+            said("click the 'Checkout' link")
+        );
+        assert_eq!(
+            imagined_action(
+                "In summary, the next action I will perform is `type \"red hat\" into the search box`."
+            ),
+            said("type \"red hat\" into the search box")
+        );
+        assert_eq!(
+            imagined_action(
+                "In summary, the next action I will perform is: hover over the Menu button."
+            ),
+            said("hover over the Menu button")
+        );
+        assert_eq!(
+            imagined_action(
+                "Done. In summary, the next action I will perform is ```stop [$18.99]```"
+            ),
+            Some(ImaginedAction::Real(Action::Stop {
+                answer: "$18.99".into()
+            }))
+        );
+        assert_eq!(imagined_action("I am not sure what to do."), None);
+        assert_eq!(
+            imagined_action("In summary, the next action I will perform is ``````"),
+            None
+        );
     }
 
     #[test]

@@ -19,7 +19,7 @@ use std::collections::BTreeMap;
 use crate::domain::{Action, ImaginedStep, Observation};
 use crate::llm::{ImageDetail, Message, Part, Png};
 
-use super::roles::StepContext;
+use super::roles::{ImaginedAction, StepContext};
 
 /// The template names, which are also the file names (`NAME.txt`) a prompt
 /// directory may override.
@@ -111,6 +111,8 @@ pub fn placeholders(name: &str) -> &'static [&'static str] {
 pub struct Instruction {
     /// `policy`, `imagined`, `refiner`, `world_model`, `dreamer`, `reward` or `rerank`.
     pub role: &'static str,
+    /// The template that carries it, or the source file for text the code
+    /// writes itself.
     pub template: &'static str,
     /// The paper's instruction, paraphrased.
     pub rule: &'static str,
@@ -537,25 +539,25 @@ fn image(png: &Png, detail: ImageDetail) -> Part {
     }
 }
 
-/// An action the world model is asked about: the candidate, an action of
-/// the real page; or, after the first imagined step, the imagined policy's
-/// sentence naming the operation and the element (the imagined page has no
-/// ids, and an id of the real page may name another element there).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ImaginedAction {
-    Real(Action),
-    Said(String),
-}
-
-/// `1. click [3] (the button "Add to cart")\n   Predicted change: ...` lines.
+/// `1. click [3] (the button "Add to cart")\n   Predicted change: ...` lines;
+/// an action in words as its sentence.
 pub fn chain_text(chain: &[ImaginedStep], obs: &Observation) -> String {
+    // An unreadable imagined step (shown in the views) tells a model nothing.
     chain
         .iter()
+        .filter(|s| s.action.is_some() || s.said.is_some())
         .enumerate()
         .map(|(i, s)| {
-            let action = match describe_target(&s.action, obs).filter(|_| i == 0) {
-                Some(target) => format!("{} ({target})", s.action),
-                None => s.action.to_string(),
+            // Only the first step acts on the real page, whose elements
+            // `obs` lists.
+            let target = s
+                .action
+                .as_ref()
+                .filter(|_| i == 0)
+                .and_then(|a| describe_target(a, obs));
+            let action = match target {
+                Some(target) => format!("{} ({target})", s.text()),
+                None => s.text(),
             };
             let change = s.change.trim();
             if change.is_empty() {
@@ -569,9 +571,13 @@ pub fn chain_text(chain: &[ImaginedStep], obs: &Observation) -> String {
 }
 
 /// How the Dreamer-7B form words an imagined step: the candidate by its
-/// element on the real page.
+/// element on the real page, a later step by the imagined policy's sentence.
 fn step_description(step: &ImaginedStep, obs: &Observation) -> String {
-    action_description(&step.action, obs)
+    match (&step.action, &step.said) {
+        (Some(action), _) => action_description(action, obs),
+        (None, Some(words)) => words.clone(),
+        (None, None) => "an action that could not be read".to_string(),
+    }
 }
 
 /// `the button "Add to cart"` for an action's element.
@@ -804,10 +810,10 @@ mod tests {
     fn rendered(role: &str) -> String {
         let (p, c) = (Prompts::default(), ctx());
         let click = Action::Click { id: ElementId(3) };
-        let imagined = [ImaginedStep {
-            action: click.clone(),
-            change: "The cart shows one item.".into(),
-        }];
+        let imagined = [ImaginedStep::acting(
+            click.clone(),
+            "The cart shows one item.",
+        )];
         let m = match role {
             "policy" => p.policy(&c, &[], ImageDetail::Auto),
             "imagined" => p.policy(&c, &imagined, ImageDetail::Auto),

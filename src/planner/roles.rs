@@ -30,6 +30,26 @@ pub struct Proposal {
     pub raw: String,
 }
 
+/// An action the world model is asked about: the candidate, an action of
+/// the real page; or, after the first imagined step, the imagined policy's
+/// sentence naming the operation and the element (the imagined page has no
+/// ids, and an id of the real page may name another element there).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ImaginedAction {
+    Real(Action),
+    Said(String),
+}
+
+/// One sample of the imagined policy: the next action after an imagined
+/// chain, or `None` when the answer could not be read (the trajectory then
+/// shows an unreadable step and goes no further).
+#[derive(Debug, Clone)]
+pub struct ImaginedProposal {
+    pub next: Option<ImaginedAction>,
+    /// The model's whole answer, for the detail view.
+    pub raw: String,
+}
+
 /// A model call, as the inspector shows it: what was asked and answered.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct CallRecord {
@@ -86,13 +106,14 @@ pub trait Policy: Send + Sync {
 
     /// The imagined policy: `n` samples of the next action after an imagined
     /// chain of (action, predicted change) pairs (n > 1 when that many
-    /// identical trajectories share the chain).
+    /// identical trajectories share the chain). A model names it in words,
+    /// since the imagined page has no ids; an imagined stop is in the grammar.
     async fn imagine_next(
         &self,
         ctx: &StepContext,
         chain: &[ImaginedStep],
         n: u32,
-    ) -> Answer<Vec<Proposal>>;
+    ) -> Answer<Vec<ImaginedProposal>>;
 }
 
 /// Which candidates to keep, by index into the list it was given.
@@ -120,6 +141,22 @@ pub trait WorldModel: Send + Sync {
         action: &Action,
         samples: u32,
     ) -> Answer<Vec<String>>;
+
+    /// `samples` predictions of the state change caused by an action the
+    /// imagined policy named in words, after the imagined `chain`. A world
+    /// model that reads only the grammar cannot predict it.
+    async fn predict_said(
+        &self,
+        _ctx: &StepContext,
+        _chain: &[ImaginedStep],
+        words: &str,
+        _samples: u32,
+    ) -> Answer<Vec<String>> {
+        Err(RoleError::Offline {
+            role: "world model",
+            reason: format!("cannot predict an action given in words (\"{words}\")"),
+        })
+    }
 }
 
 #[async_trait]
@@ -148,7 +185,8 @@ pub trait Reward: Send + Sync {
         samples: u32,
     ) -> Answer<Vec<ScoreSample>> {
         let bare = [ImaginedStep {
-            action: action.clone(),
+            action: Some(action.clone()),
+            said: None,
             change: String::new(),
         }];
         self.score(ctx, &bare, samples).await

@@ -16,7 +16,7 @@ use serde::Serialize;
 pub use super::event::PlanEvent;
 use tokio::sync::mpsc::UnboundedSender;
 
-use super::roles::{CallRecord, Proposal, RoleError, Roles, StepContext};
+use super::roles::{CallRecord, ImaginedAction, Proposal, RoleError, Roles, StepContext};
 use crate::domain::{
     Action, Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState,
     UnreadableRewards, choose,
@@ -379,7 +379,7 @@ impl ScoreCache {
 fn trajectory_key(steps: &[ImaginedStep]) -> String {
     steps
         .iter()
-        .map(|s| format!("{}\u{1f}{}", s.action, s.change.trim()))
+        .map(|s| format!("{}\u{1f}{}", s.text(), s.change.trim()))
         .collect::<Vec<_>>()
         .join("\u{1e}")
 }
@@ -450,7 +450,8 @@ async fn simulate_candidate(
         .enumerate()
         .map(|(t, change)| {
             let step = ImaginedStep {
-                action: action.clone(),
+                action: Some(action.clone()),
+                said: None,
                 change,
             };
             sink.emit(PlanEvent::Imagined {
@@ -553,16 +554,18 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
         };
         let mut proposals = proposals.into_iter();
         let mut ended = Group::new();
-        let mut by_action: Vec<(Action, Group)> = Vec::new();
-        for (t, trajectory) in group {
-            match proposals.next().map(|p| p.parsed) {
-                Some(Ok(action)) => match by_action.iter_mut().find(|(a, _)| *a == action) {
+        let mut by_action: Vec<(ImaginedAction, Group)> = Vec::new();
+        for (t, mut trajectory) in group {
+            match proposals.next().and_then(|p| p.next) {
+                Some(action) => match by_action.iter_mut().find(|(a, _)| *a == action) {
                     Some((_, g)) => g.push((t, trajectory)),
                     None => by_action.push((action, vec![(t, trajectory)])),
                 },
-                _ => {
-                    // An unreadable imagined action ends the imagination here;
-                    // the trajectory is still scored on what it has.
+                None => {
+                    // An unreadable imagined action ends the imagination
+                    // here. It stays in the trajectory as an unreadable step,
+                    // so the views show where imagining stopped; the
+                    // trajectory is still scored on what it has.
                     sim.sink.emit(PlanEvent::Error {
                         stage: "imagine".into(),
                         message: format!(
@@ -570,6 +573,17 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
                             sim.candidate
                         ),
                     });
+                    let step = ImaginedStep {
+                        action: None,
+                        said: None,
+                        change: String::new(),
+                    };
+                    sim.sink.emit(PlanEvent::Imagined {
+                        candidate: sim.candidate,
+                        trajectory: t,
+                        step: step.clone(),
+                    });
+                    trajectory.steps.push(step);
                     ended.push((t, trajectory));
                 }
             }
@@ -588,23 +602,26 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
 }
 
 /// The world model's prediction of `action` after `chain` for every member
-/// (one request, n = members), then each resulting group grown further.
+/// (one request, n = members), then each resulting group grown further. An
+/// action in words reaches the world model as its sentence.
 async fn imagine(
     sim: Sim<'_>,
     chain: &[ImaginedStep],
-    action: Action,
+    action: ImaginedAction,
     mut members: Group,
 ) -> Group {
-    let changes = if action.is_stop() {
-        Vec::new()
-    } else {
-        let n = members.len() as u32;
-        match sim
-            .roles
-            .world_model
-            .predict(sim.ctx, chain, &action, n)
-            .await
-        {
+    let n = members.len() as u32;
+    let world_model = &sim.roles.world_model;
+    let prediction = match &action {
+        ImaginedAction::Real(a) if a.is_stop() => None,
+        ImaginedAction::Real(a) => Some(world_model.predict(sim.ctx, chain, a, n).await),
+        ImaginedAction::Said(words) => {
+            Some(world_model.predict_said(sim.ctx, chain, words, n).await)
+        }
+    };
+    let changes = match prediction {
+        None => Vec::new(),
+        Some(prediction) => match prediction {
             Ok((changes, records)) => {
                 sim.sink.calls(records);
                 changes
@@ -616,13 +633,14 @@ async fn imagine(
                 }
                 return members;
             }
-        }
+        },
     };
     let mut changes = changes.into_iter();
     for (t, trajectory) in &mut members {
-        let step = ImaginedStep {
-            action: action.clone(),
-            change: changes.next().unwrap_or_default(),
+        let change = changes.next().unwrap_or_default();
+        let step = match &action {
+            ImaginedAction::Real(a) => ImaginedStep::acting(a.clone(), change),
+            ImaginedAction::Said(words) => ImaginedStep::saying(words.clone(), change),
         };
         sim.sink.emit(PlanEvent::Imagined {
             candidate: sim.candidate,
@@ -877,7 +895,8 @@ mod tests {
     #[test]
     fn identical_trajectories_share_a_key() {
         let step = |c: &str| ImaginedStep {
-            action: Action::Click { id: ElementId(1) },
+            action: Some(Action::Click { id: ElementId(1) }),
+            said: None,
             change: c.into(),
         };
         assert_eq!(trajectory_key(&[step("a ")]), trajectory_key(&[step("a")]));

@@ -199,7 +199,7 @@ fn candidate(h: &mut String, c: &CandidateReport, chosen: Option<&str>) {
             let _ = write!(
                 h,
                 "<code>{}</code> → {} ",
-                escape(&s.action.to_string()),
+                escape(&s.text()),
                 escape(&s.change)
             );
         }

@@ -168,7 +168,8 @@ async fn score_action(
     };
     let scores = futures::future::join_all(changes.into_iter().map(|change| {
         let step = [ImaginedStep {
-            action: action.clone(),
+            action: Some(action.clone()),
+            said: None,
             change,
         }];
         async move {

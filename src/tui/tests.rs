@@ -68,7 +68,8 @@ fn a_trajectory_tree_two_imagined_steps_deep() {
             candidate: 0,
             trajectory: 0,
             step: ImaginedStep {
-                action: Action::Click { id: ElementId(7) },
+                action: Some(Action::Click { id: ElementId(7) }),
+                said: None,
                 change: "State changes: \"Add to cart\" is pressed and the cart shows 1 item"
                     .into(),
             },

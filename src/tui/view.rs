@@ -399,10 +399,7 @@ fn trajectory_lines(n: usize, tr: &Trajectory, look: &Look, out: &mut Vec<Line<'
     for (k, step) in tr.steps.iter().enumerate() {
         out.push(Line::from(vec![
             Span::styled(format!("├ imagined step {}: ", k + 1), t.dim()),
-            Span::styled(
-                step.action.to_string(),
-                t.text().add_modifier(Modifier::BOLD),
-            ),
+            Span::styled(step.text(), t.text().add_modifier(Modifier::BOLD)),
         ]));
         if !step.change.is_empty() {
             let change = step.change.split_whitespace().collect::<Vec<_>>().join(" ");
