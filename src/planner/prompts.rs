@@ -785,6 +785,20 @@ mod tests {
     }
 
     #[test]
+    fn the_dumped_builtins_load_back_as_overrides() {
+        // `dreamscope prompts --dump DIR` then `--prompts DIR` must work.
+        let all = NAMES
+            .iter()
+            .map(|n| (n.to_string(), builtin(n).to_string()))
+            .collect();
+        let p = Prompts::with_overrides(all).unwrap();
+        assert_eq!(
+            p.reward(&ctx(), &[], ImageDetail::Auto),
+            Prompts::default().reward(&ctx(), &[], ImageDetail::Auto)
+        );
+    }
+
+    #[test]
     fn overrides_are_checked() {
         let mut o = BTreeMap::new();
         o.insert(
