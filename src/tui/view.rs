@@ -411,7 +411,10 @@ fn trajectory_lines(n: usize, tr: &Trajectory, look: &Look, out: &mut Vec<Line<'
             format!(
                 "└ {} samples{}",
                 tr.samples.len(),
-                match (tr.unreadable_samples(), tr.samples.iter().any(|s| s.counts_zero)) {
+                match (
+                    tr.unreadable_samples(),
+                    tr.samples.iter().any(|s| s.counts_zero)
+                ) {
                     (0, _) => String::new(),
                     (u, true) => format!(", {u} unreadable (counted as 0)"),
                     (u, false) => format!(", {u} unreadable (left out of the mean)"),
