@@ -15,6 +15,9 @@ use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::planner::gate::{Autonomy, GatePolicy};
 use dreamscope::planner::run::{RunConfig, RunStatus, StepReport, run};
 use dreamscope::planner::{PlannerKind, Roles, Settings, StepContext, plan_step};
+use dreamscope::session::{
+    FORMAT_VERSION, ModelIds, Recorder, Session, SessionMeta, SessionSettings, spawn_recorder,
+};
 
 fn roles(server: &ScriptedServer) -> Roles {
     common::scripted_roles(server, Duration::from_secs(5))
@@ -59,7 +62,7 @@ fn small() -> Settings {
 async fn run_on_chain(
     script: Script,
     max_steps: u32,
-) -> (ScriptedServer, Vec<StepReport>, RunStatus) {
+) -> (ScriptedServer, Vec<StepReport>, RunStatus, Session) {
     let fixtures = common::fixture_server().await;
     let server = ScriptedServer::start(script).await.unwrap();
     let browser = CdpBrowser::launch(&common::test_options()).await.unwrap();
@@ -71,14 +74,36 @@ async fn run_on_chain(
         gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
         max_steps,
     };
+    // Recorded as the CLI records a run, so the journal's history can be read back.
+    let tmp = tempfile::tempdir().unwrap();
+    let meta = SessionMeta {
+        format: FORMAT_VERSION,
+        dreamscope: "test".into(),
+        created: "2026-01-01T00:00:00Z".into(),
+        task: config.task.clone(),
+        start_url: start.clone(),
+        settings: SessionSettings::from(config.settings),
+        max_steps,
+        autonomy: "auto".into(),
+        models: ModelIds::default(),
+        offline: false,
+        browser: None,
+        note: None,
+    };
+    let recorder = Recorder::create(&tmp.path().join("s"), &meta).unwrap();
+    let dir = recorder.dir().to_path_buf();
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let recording = spawn_recorder(recorder, rx);
     let mut reports = Vec::new();
-    let summary = run(&browser, &roles(&server), &config, None, |r| {
+    let summary = run(&browser, &roles(&server), &config, Some(tx), |r| {
         reports.push(r.clone())
     })
     .await;
+    recording.await.unwrap().unwrap();
     let _ = browser.close().await;
     assert_eq!(summary.error, None);
-    (server, reports, summary.status)
+    let session = Session::open(&dir).unwrap();
+    (server, reports, summary.status, session)
 }
 
 fn texts(server: &ScriptedServer, role: &str) -> Vec<String> {
@@ -95,7 +120,7 @@ async fn the_same_click_on_successive_renumbered_pages_is_no_repeat_and_history_
 {
     // The policy clicks whatever id the "Go to page" link has: the same
     // text `click [k]` on every page, another element each time.
-    let (server, reports, status) = run_on_chain(clicking("[link] [Go to page"), 5).await;
+    let (server, reports, status, session) = run_on_chain(clicking("[link] [Go to page"), 5).await;
     assert_eq!(
         status,
         RunStatus::MaxSteps,
@@ -158,11 +183,17 @@ async fn the_same_click_on_successive_renumbered_pages_is_no_repeat_and_history_
         !policy[4].contains(&format!("click [{id}]\n")),
         "no bare id line in the history"
     );
+
+    // The journal gives replay and resimulate the history the run planned on.
+    let fifth = session.steps().find(|s| s.step == 5).expect("step 5");
+    assert_eq!(fifth.history().len(), 4);
+    assert_eq!(fifth.history()[0], line);
+    assert_eq!(fifth.history()[2], later);
 }
 
 #[tokio::test(flavor = "multi_thread")]
 async fn the_same_click_on_an_unchanged_page_ends_the_run_after_three_repeats() {
-    let (_server, reports, status) = run_on_chain(clicking("[button] [Show more]"), 10).await;
+    let (_server, reports, status, _) = run_on_chain(clicking("[button] [Show more]"), 10).await;
     assert_eq!(status, RunStatus::Repeated);
     // The first click and three repeats run; the fourth repeat is never planned.
     assert_eq!(reports.len(), 4);
