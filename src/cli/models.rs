@@ -236,3 +236,35 @@ pub fn roles(config: &ModelsConfig, prompts: Arc<Prompts>) -> anyhow::Result<Rol
         }),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits(text: &str) -> (u32, u32) {
+        let env = |_: &str| None;
+        let config = ModelsConfig::from_toml(text, Path::new("models.toml"), &env).unwrap();
+        let mut models = RoleModels::new(&config, Arc::new(Prompts::default()));
+        let mut limit = |role| models.llm(role).unwrap().expect("a model role").max_tokens;
+        (limit(RoleName::Reward), limit(RoleName::Policy))
+    }
+
+    const LOCAL: &str = "[default]\nprovider = \"openai\"\nbase_url = \"http://127.0.0.1:9/v1\"\n";
+
+    #[test]
+    fn reward_samples_get_the_reference_s_256_tokens_unless_configured() {
+        assert_eq!(limits(&format!("{LOCAL}model = \"gpt-4o\"\n")), (256, 1024));
+        assert_eq!(
+            limits(&format!(
+                "{LOCAL}model = \"gpt-4o\"\n[reward]\nmax_tokens = 600\n"
+            )),
+            (600, 1024),
+            "a configured limit wins"
+        );
+        assert_eq!(
+            limits(&format!("{LOCAL}model = \"o4-mini\"\n")),
+            (1024, 1024),
+            "a limit that also pays for hidden reasoning is not cut to 256"
+        );
+    }
+}
