@@ -261,6 +261,28 @@ mod tests {
     use super::*;
     use crate::domain::ElementId;
 
+    #[test]
+    fn imagined_steps_of_older_sessions_read_as_actions_and_words_keep_their_sentence() {
+        let old: ImaginedStep =
+            serde_json::from_str(r#"{"action":"click [3]","change":"a menu opens"}"#).unwrap();
+        assert_eq!(
+            old,
+            ImaginedStep::acting(Action::Click { id: ElementId(3) }, "a menu opens")
+        );
+        let said = ImaginedStep::saying("click the 'Hats' link", "hats are listed");
+        let json = serde_json::to_string(&said).unwrap();
+        assert!(!json.contains("\"action\""), "{json}");
+        assert_eq!(serde_json::from_str::<ImaginedStep>(&json).unwrap(), said);
+        assert_eq!(said.text(), "click the 'Hats' link");
+        assert!(!said.is_stop());
+        let unreadable = ImaginedStep {
+            action: None,
+            said: None,
+            change: String::new(),
+        };
+        assert_eq!(unreadable.text(), "(unreadable imagined action)");
+    }
+
     fn sample(verdict: Option<Verdict>, on_track: Option<bool>) -> ScoreSample {
         ScoreSample {
             verdict,
