@@ -15,7 +15,7 @@ use super::roles::{
     RoleError, RoleNames, Roles, StepContext, WorldModel,
 };
 use crate::domain::{
-    Action, Element, ImaginedStep, Observation, ScoreSample, ScrollDirection, Verdict,
+    Action, Element, Executed, ImaginedStep, Observation, ScoreSample, ScrollDirection, Verdict,
 };
 
 /// Words that say what to do rather than what to find.
@@ -173,7 +173,9 @@ fn scored_actions(ctx: &StepContext) -> Vec<(Action, f64)> {
             _ if overlap > 0.0 => (Action::Click { id }, overlap * 2.0),
             _ => continue,
         };
-        if Some(action.0.to_string().as_str()) == last {
+        // The history names each action's element, so the same id on a
+        // renumbered page is not the action just taken.
+        if Some(Executed::on(&action.0, obs).to_string().as_str()) == last {
             continue;
         }
         out.push(action);
@@ -677,6 +679,31 @@ mod tests {
                 .count()
                 > 10
         );
+    }
+
+    #[tokio::test]
+    async fn the_action_just_taken_is_not_proposed_again_but_its_id_on_a_new_page_is() {
+        let elements = || vec![el(0, "link", "Shoes", None), el(1, "link", "Hats", None)];
+        let shoes = Action::Click { id: ElementId(0) };
+        let proposes = |c: StepContext| {
+            let shoes = shoes.clone();
+            async move {
+                let (ps, _) = OfflinePolicy.propose(&c, 20).await.unwrap();
+                ps.iter().any(|p| p.parsed == Ok(shoes.clone()))
+            }
+        };
+        let same = ctx(
+            "Open the Shoes category",
+            elements(),
+            vec!["click [0] where [0] is [link] [Shoes]"],
+        );
+        assert!(!proposes(same).await, "the same element was just clicked");
+        let renumbered = ctx(
+            "Open the Shoes category",
+            elements(),
+            vec!["click [0] where [0] is [link] [Electronics]"],
+        );
+        assert!(proposes(renumbered).await, "[0] was another element then");
     }
 
     #[test]
