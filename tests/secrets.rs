@@ -328,8 +328,13 @@ async fn a_typed_password_the_key_and_url_credentials_reach_no_output() {
         "the password was typed"
     );
     let stdout = String::from_utf8_lossy(&outputs.run.stdout);
+    let typing_shown_masked = stdout
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|step| step["chosen"].as_str().map(str::to_owned))
+        .any(|chosen| chosen.starts_with("type [") && chosen.ends_with("] [********] [1]"));
     assert!(
-        stdout.contains("] [********] [1]\",\"decided_by\""),
+        typing_shown_masked,
         "the typing step is shown, masked: {stdout}"
     );
     let mut secrets = URL_SECRETS.to_vec();
