@@ -10,6 +10,9 @@
 //!   the world-model and reward input that lies in a shared prefix. No browser.
 //! - `replay`: load and replay of a generated 1,000-step session.
 //! - `frame`: one inspector frame with 5,000 elements and 50 candidates.
+//! - `act`: act + settle (`Browser::execute`) over ordinary actions on the sandbox
+//!   sites and on the saved pages, with the default quiet period and with the old
+//!   fixed 300 ms one (needs Chromium).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -1111,6 +1114,233 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+// ---------------------------------------------------------------------------
+// act: what one action costs, act + settle.
+// ---------------------------------------------------------------------------
+
+/// Times of `Browser::execute` in ms, how many ended at the deadline, and
+/// how many failed (not timed; the first failure is kept to print).
+#[derive(Default)]
+struct ActTimes {
+    ms: Vec<u64>,
+    deadlines: usize,
+    failed: usize,
+    first_failure: Option<String>,
+}
+
+impl ActTimes {
+    async fn time(
+        &mut self,
+        browser: &CdpBrowser,
+        action: dreamscope::domain::Action,
+    ) -> Result<(), Box<dyn std::error::Error>> {
+        let started = Instant::now();
+        let done = match browser.execute(&action).await {
+            Ok(done) => done,
+            Err(e) => {
+                self.failed += 1;
+                self.first_failure
+                    .get_or_insert_with(|| format!("{action}: {e}"));
+                return Ok(());
+            }
+        };
+        self.ms.push(started.elapsed().as_millis() as u64);
+        if done.settle == dreamscope::browser::Settle::Deadline {
+            self.deadlines += 1;
+        }
+        Ok(())
+    }
+
+    fn print(&mut self, label: &str) {
+        self.ms.sort_unstable();
+        println!(
+            "{:<34} {:>5} {:>6}ms {:>6}ms {:>6}ms {:>9} {:>6}",
+            label,
+            self.ms.len(),
+            percentile(&self.ms, 50.0),
+            percentile(&self.ms, 95.0),
+            self.ms.last().copied().unwrap_or(0),
+            self.deadlines,
+            self.failed
+        );
+        if let Some(f) = &self.first_failure {
+            println!("  first failure: {f}");
+        }
+    }
+}
+
+/// On each sandbox site: open the home page, scroll down and up, hover and
+/// type into the search box (its autocomplete fetches after a 150 ms
+/// pause), then follow up to 6 of the home page's links, going back after
+/// each.
+async fn act_on_sandbox(
+    browser: &CdpBrowser,
+    times: &mut ActTimes,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use dreamscope::domain::{Action, ScrollDirection};
+    use dreamscope::sandbox::{SandboxServer, Site};
+    for site in Site::ALL {
+        let server = SandboxServer::start(site, 0).await?;
+        times
+            .time(
+                browser,
+                Action::Goto {
+                    url: server.url().to_string(),
+                },
+            )
+            .await?;
+        // An agent observes before it acts; the scroll script runs in the
+        // observation's world.
+        browser.observe(ObserveOptions::default()).await?;
+        for direction in [ScrollDirection::Down, ScrollDirection::Up] {
+            times.time(browser, Action::Scroll { direction }).await?;
+        }
+        let (obs, _) = browser.observe(ObserveOptions::default()).await?;
+        let search = obs
+            .elements
+            .iter()
+            .find(|e| e.id.is_some() && matches!(e.role.as_str(), "searchbox" | "combobox"))
+            .and_then(|e| e.id);
+        if let Some(id) = search {
+            times.time(browser, Action::Hover { id }).await?;
+            // An action forgets the observation's ids; the search box keeps its place.
+            browser.observe(ObserveOptions::default()).await?;
+            let (typed, enter) = ("ab".to_string(), false);
+            times
+                .time(
+                    browser,
+                    Action::Type {
+                        id,
+                        text: typed,
+                        enter,
+                    },
+                )
+                .await?;
+        }
+        let links: Vec<String> = obs
+            .elements
+            .iter()
+            .filter(|e| e.id.is_some() && e.role == "link")
+            .filter_map(|e| e.href.clone())
+            .filter(|h| h.starts_with(server.url()) && !h.contains('#') && !h.contains("signin"))
+            .take(6)
+            .collect();
+        for href in links {
+            // Ids change with every observation: find the link again.
+            let (obs, _) = browser.observe(ObserveOptions::default()).await?;
+            let Some(id) = obs
+                .elements
+                .iter()
+                .find(|e| e.id.is_some() && e.href.as_deref() == Some(href.as_str()))
+                .and_then(|e| e.id)
+            else {
+                continue;
+            };
+            times.time(browser, Action::Click { id }).await?;
+            times.time(browser, Action::GoBack).await?;
+        }
+        server.shutdown().await;
+    }
+    Ok(())
+}
+
+/// On each saved page: open it, scroll down twice and up once, hover its
+/// first control.
+async fn act_on_pages(
+    browser: &CdpBrowser,
+    pages: &[PathBuf],
+    times: &mut ActTimes,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use dreamscope::domain::{Action, ScrollDirection};
+    for page in pages {
+        let url = url::Url::from_file_path(page.canonicalize()?).map_err(|()| "bad path")?;
+        times
+            .time(
+                browser,
+                Action::Goto {
+                    url: url.to_string(),
+                },
+            )
+            .await?;
+        // A page that failed to open is still observed as it stands.
+        let _ = browser.observe(ObserveOptions::default()).await;
+        for direction in [
+            ScrollDirection::Down,
+            ScrollDirection::Down,
+            ScrollDirection::Up,
+        ] {
+            times.time(browser, Action::Scroll { direction }).await?;
+        }
+        let Ok((obs, _)) = browser.observe(ObserveOptions::default()).await else {
+            continue;
+        };
+        if let Some(id) = obs.ids().next() {
+            times.time(browser, Action::Hover { id }).await?;
+        }
+    }
+    Ok(())
+}
+
+async fn act_bench() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = pages_dir();
+    let pages: Option<Vec<PathBuf>> = std::fs::read_dir(&dir).ok().map(|entries| {
+        let mut pages: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "html"))
+            .collect();
+        pages.sort();
+        pages
+    });
+    let old = Duration::from_millis(300);
+    let default = BrowserOptions::default().quiet_period;
+    println!(
+        "act: act + settle per action (Browser::execute), {} ms quiet period vs the old fixed {} ms",
+        default.as_millis(),
+        old.as_millis()
+    );
+    println!(
+        "{:<34} {:>5} {:>8} {:>8} {:>8} {:>9} {:>6}",
+        "", "n", "p50", "p95", "max", "deadlines", "failed"
+    );
+    for quiet in [default, old] {
+        let browser = CdpBrowser::launch(&BrowserOptions {
+            local_only: true,
+            navigation_timeout: Duration::from_secs(5),
+            quiet_period: quiet,
+            ..BrowserOptions::default()
+        })
+        .await?;
+        let q = quiet.as_millis();
+        let mut sandbox = ActTimes::default();
+        act_on_sandbox(&browser, &mut sandbox).await?;
+        let mut saved = ActTimes::default();
+        match &pages {
+            Some(pages) if !pages.is_empty() => act_on_pages(&browser, pages, &mut saved).await?,
+            _ => {}
+        }
+        browser.close().await?;
+        let mut all = ActTimes {
+            ms: sandbox.ms.iter().chain(&saved.ms).copied().collect(),
+            deadlines: sandbox.deadlines + saved.deadlines,
+            failed: sandbox.failed + saved.failed,
+            first_failure: None,
+        };
+        sandbox.print(&format!("sandbox, quiet {q} ms"));
+        if !saved.ms.is_empty() {
+            saved.print(&format!("saved pages, quiet {q} ms"));
+            all.print(&format!("all, quiet {q} ms"));
+        }
+    }
+    if pages.as_ref().is_none_or(|p| p.is_empty()) {
+        println!(
+            "saved pages skipped: no .html pages in {} (set DREAMSCOPE_PAGES)",
+            dir.display()
+        );
+    }
+    println!("budget: p50 <= 100 ms with the default quiet period");
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // `cargo bench` passes `--bench`; any other argument selects sections.
     let wanted: Vec<String> = std::env::args()
@@ -1133,6 +1363,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if runs("replay") {
         replay_bench()?;
+    }
+    if runs("act") {
+        runtime.block_on(act_bench())?;
     }
     Ok(())
 }
