@@ -370,6 +370,36 @@ async fn episode(
             on_step(&report);
             return summary(RunStatus::Error, step, None, report.error, &usage);
         }
+        // The page may have changed while the decider thought (a timer opened
+        // a dialog, focus moved to "Place order"): a risk that was not in front
+        // of whoever decided sends the step back to planning, never through.
+        if let Some(risen) = index
+            .and_then(|i| effects.get(i))
+            .map(|before| {
+                let seen = gate::assess(
+                    &action,
+                    &current,
+                    Some(before),
+                    &plan.candidates,
+                    index,
+                    &config.gate,
+                );
+                new_reasons(&verdict, &seen)
+            })
+            .filter(|r| !r.is_empty())
+        {
+            report.gate = Some(verdict.clone());
+            report.error = Some(format!(
+                "not executed: the page changed since the decision ({}); planning again",
+                risen.join("; ")
+            ));
+            on_step(&report);
+            match observe(browser, roles, step + 1, events).await {
+                Ok((obs, ms)) => (current, observe_ms) = (obs, ms),
+                Err(e) => return summary(RunStatus::Error, step, None, Some(e), &usage),
+            }
+            continue;
+        }
         if let Action::Stop { answer } = &action {
             report.executed = true;
             on_step(&report);
@@ -429,6 +459,22 @@ async fn episode(
     summary(RunStatus::MaxSteps, config.max_steps, None, None, &usage)
 }
 
+/// The reasons to ask in `now` that `before` did not give.
+fn new_reasons(now: &GateVerdict, before: &GateVerdict) -> Vec<String> {
+    let GateVerdict::Ask { reasons } = now else {
+        return Vec::new();
+    };
+    let seen: &[String] = match before {
+        GateVerdict::Ask { reasons } => reasons,
+        _ => &[],
+    };
+    reasons
+        .iter()
+        .filter(|r| !seen.contains(r))
+        .cloned()
+        .collect()
+}
+
 /// Predicted versus actual for an executed action (DESIGN §7): the first
 /// imagined step of each trajectory against the page that followed. An
 /// action no candidate proposed (a person's edit) has no prediction.
@@ -472,6 +518,23 @@ mod tests {
             }],
             ..Observation::default()
         }
+    }
+
+    #[test]
+    fn a_risk_that_rose_after_the_decision_is_new_one_already_seen_is_not() {
+        let ask = |r: &[&str]| GateVerdict::Ask {
+            reasons: r.iter().map(|s| s.to_string()).collect(),
+        };
+        let seen = ask(&["the runner-up is close"]);
+        let now = ask(&["the runner-up is close", "Enter may place an order"]);
+        assert_eq!(new_reasons(&now, &seen), vec!["Enter may place an order"]);
+        assert!(new_reasons(&seen, &seen).is_empty());
+        assert_eq!(
+            new_reasons(&now, &GateVerdict::Execute),
+            vec!["the runner-up is close", "Enter may place an order"],
+            "a step the gate let through that now asks"
+        );
+        assert!(new_reasons(&GateVerdict::Execute, &seen).is_empty());
     }
 
     fn click(id: u32, on: &Observation) -> Executed {
