@@ -324,14 +324,15 @@ fn judge_pick(state: &mut State, pick: Pick, effects: Option<&ActionEffects>) ->
     }
 }
 
-/// The person's answer to a risky pick: `y` or Enter executes it, anything
-/// else leaves the question open.
+/// The person's answer to a risky pick: only `y` executes it, anything else
+/// leaves the question open. Enter also approves, so accepting it here would
+/// let a doubled Enter (or key auto-repeat) run a risky pick unread.
 fn confirm_pick(state: &mut State, confirm: ConfirmPick, input: &Input) -> Vec<Effect> {
     let ConfirmPick { pick, reasons } = confirm;
     if !deciding(state) {
         return Vec::new();
     }
-    if !matches!(input.key, Key::Char('y') | Key::Enter) {
+    if input.key != Key::Char('y') {
         state.notice(format!("not executed: {}; choose again", pick.action));
         return Vec::new();
     }

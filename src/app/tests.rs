@@ -882,6 +882,28 @@ fn approving_another_risky_candidate_waits_for_a_yes() {
     );
 }
 
+/// Enter approves a candidate, so a doubled Enter (or a repeating key) must
+/// not also say yes to the risky pick it opened.
+#[test]
+fn enter_does_not_confirm_a_risky_pick() {
+    let mut state = planned(Autonomy::Manual);
+    update(
+        &mut state,
+        ask_with_a_hidden_order(GateVerdict::Ask {
+            reasons: vec!["manual autonomy asks before every action".into()],
+        }),
+    );
+    update(&mut state, key('j'));
+    assert!(update(&mut state, special(Key::Enter)).is_empty());
+    assert!(matches!(state.ui.overlay, Some(Overlay::ConfirmPick(_))));
+    assert!(
+        update(&mut state, special(Key::Enter)).is_empty(),
+        "a second Enter executes nothing"
+    );
+    assert!(state.ui.overlay.is_none(), "back to the question");
+    assert_eq!(state.phase, Phase::Asking);
+}
+
 #[test]
 fn a_risky_edit_is_executed_only_after_the_persons_yes() {
     let mut state = asking(Autonomy::Guarded);
@@ -910,7 +932,7 @@ fn a_risky_edit_is_executed_only_after_the_persons_yes() {
 
     let ticket = assess_asked(&edit_action(&mut state, "type [1] [12345] [1]"));
     update(&mut state, answer(ticket));
-    let effects = update(&mut state, special(Key::Enter));
+    let effects = update(&mut state, key('y'));
     let (action, by) = executes(&effects).expect("executed after the yes");
     assert_eq!(action.to_string(), "type [1] [12345] [1]");
     assert_eq!(by, DecidedBy::Human);

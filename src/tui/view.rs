@@ -935,7 +935,7 @@ fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app::ConfirmPic
         lines.push(Line::styled(format!("! {r}"), t.bad()));
     }
     lines.push(Line::styled(
-        "Execute it anyway? (y or enter: execute, any other key: choose again)",
+        "Execute it anyway? (y: execute, any other key: choose again)",
         t.warn(),
     ));
     let rows: usize = lines
