@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 use super::gate::{self, GatePolicy, GateVerdict};
 use super::roles::{Roles, StepContext};
 use super::step::{PlannerKind, Settings, StepPlan};
-use crate::domain::{Action, ActionEffects, Candidate, DecidedBy, Observation, TrajectoryState};
+use crate::domain::{
+    Action, ActionEffects, Candidate, DecidedBy, Observation, ScoreSample, TrajectoryState,
+};
 
 /// The planner's pick after the gate: which candidate, how the planner chose
 /// it, and what the gate says about executing it.
@@ -125,7 +127,7 @@ pub fn planner_reason(candidate: &Candidate, decided_by: DecidedBy) -> String {
 /// (reactive goes by the prior by design).
 pub fn unvalued(candidates: &[Candidate], settings: &Settings) -> Option<&'static str> {
     let live: Vec<&Candidate> = candidates.iter().filter(|c| !c.refined_out).collect();
-    if settings.planner.reactive() || live.is_empty() || live.iter().any(|c| c.value().is_some()) {
+    if settings.planner.reactive() || live.is_empty() || live.iter().any(|c| read_a_reward(c)) {
         return None;
     }
     if settings.planner == PlannerKind::Rerank {
@@ -143,6 +145,19 @@ pub fn unvalued(candidates: &[Candidate], settings: &Settings) -> Option<&'stati
     } else {
         "reward model unavailable"
     })
+}
+
+/// Whether any reward sample of `candidate` could be read. An unreadable
+/// sample may count 0 in the mean, so a reward model that answers garbage
+/// gives every candidate 0.0: a value that says nothing about the action.
+fn read_a_reward(candidate: &Candidate) -> bool {
+    if !candidate.direct_samples.is_empty() {
+        return candidate.direct_samples.iter().any(ScoreSample::readable);
+    }
+    candidate
+        .trajectories
+        .iter()
+        .any(|t| t.samples.iter().any(ScoreSample::readable))
 }
 
 /// The gate's verdict on candidate `i`, with what its action triggers and,
@@ -280,6 +295,28 @@ mod tests {
             ..settings
         };
         assert_eq!(unvalued(&world, &reactive), None, "reactive never values");
+    }
+
+    #[test]
+    fn zeros_from_unreadable_reward_samples_are_no_value() {
+        let mut garbage = scored();
+        garbage.samples = vec![ScoreSample {
+            verdict: None,
+            on_track: None,
+            reasoning: "not JSON".into(),
+            counts_zero: true,
+        }];
+        let candidates = [
+            candidate(0, vec![garbage.clone()]),
+            candidate(1, vec![garbage]),
+        ];
+        assert_eq!(candidates[0].value(), Some(0.0), "counted as 0");
+        assert_eq!(
+            unvalued(&candidates, &Settings::default()),
+            Some("reward model unavailable")
+        );
+        let read = [candidates[0].clone(), candidate(1, vec![scored()])];
+        assert_eq!(unvalued(&read, &Settings::default()), None);
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 
+use crate::browser::url::normalize_url;
 use crate::domain::effects::{ActionEffects, FormEffects, KeyCombo};
 use crate::domain::{Action, Candidate, Observation};
 
@@ -104,20 +105,69 @@ fn has_word(text: &str, phrase: &str) -> bool {
     words.windows(wanted.len()).any(|w| w == wanted.as_slice())
 }
 
-/// A URL no agent may open: local files and the browser's own pages.
-fn forbidden(url: &str) -> Option<String> {
-    let lower = url.trim().to_lowercase();
-    let scheme = lower.split(':').next().unwrap_or("");
+/// Why a URL of scheme `scheme` is refused, if it is: local files and the
+/// browser's own pages. `shown` is how the reason names the URL.
+fn refused_scheme(shown: &str, scheme: &str, blank: bool) -> Option<String> {
     match scheme {
         "file" => Some(format!(
-            "`{url}` is a local file; agents may not read the disk"
+            "`{shown}` is a local file; agents may not read the disk"
         )),
         "chrome" | "chrome-untrusted" | "chrome-extension" | "chrome-search" | "devtools"
         | "view-source" | "javascript" | "data" | "blob" | "filesystem" => {
-            Some(format!("`{url}` is a browser-internal URL"))
+            Some(format!("`{shown}` is a browser-internal URL"))
         }
-        "about" if lower != "about:blank" => Some(format!("`{url}` is a browser-internal URL")),
+        "about" if !blank => Some(format!("`{shown}` is a browser-internal URL")),
         _ => None,
+    }
+}
+
+/// A URL shown in a reason with its tabs and control characters visible:
+/// they are what hid the scheme from a reader.
+fn shown(url: &str) -> String {
+    url.escape_debug().to_string()
+}
+
+/// Why a link target (or a form's address, or a key press's) may not be
+/// followed: the URL as the browser parses it (WHATWG, as the `url` crate
+/// does: tabs and newlines dropped anywhere, control characters trimmed), so
+/// `fi\tle:` is judged as the `file:` it opens.
+fn forbidden(url: &str) -> Option<String> {
+    // A target that does not parse is not followed by the browser either.
+    let parsed = url::Url::parse(url).ok()?;
+    refused_scheme(
+        &shown(url),
+        parsed.scheme(),
+        parsed.as_str() == "about:blank",
+    )
+}
+
+/// Why an agent may not navigate to `url` (a `goto`, a start URL): judged as
+/// the browser will open it, after the same normalisation navigation applies.
+/// Only web pages and the blank page are allowed: the normaliser also takes
+/// local files for `observe FILE`, which an agent may never open; a URL that
+/// cannot be normalised is refused rather than guessed at.
+fn forbidden_navigation(url: &str) -> Option<String> {
+    if let Some(reason) = forbidden(url) {
+        return Some(reason);
+    }
+    let opened = match normalize_url(url) {
+        Ok(opened) => opened,
+        Err(e) => return Some(format!("`{}` cannot be opened: {e}", shown(url))),
+    };
+    let Ok(parsed) = url::Url::parse(&opened) else {
+        return Some(format!("`{}` cannot be opened", shown(url)));
+    };
+    let blank = parsed.as_str() == "about:blank";
+    if let Some(reason) = refused_scheme(&shown(url), parsed.scheme(), blank) {
+        return Some(reason);
+    }
+    match parsed.scheme() {
+        "http" | "https" => None,
+        "about" if blank => None,
+        other => Some(format!(
+            "`{}` opens a `{other}:` URL; agents only open web pages",
+            shown(url)
+        )),
     }
 }
 
@@ -353,13 +403,35 @@ pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolic
         && let Some(host) = host_of(url)
         && !policy.allows_host(&host)
     {
-        out.push(format!(
-            "the key press follows a link to {host}, outside the allowed domains"
-        ));
+        let how = match action {
+            Action::Select { .. } => "choosing this option navigates",
+            _ => "the key press follows a link",
+        };
+        out.push(format!("{how} to {host}, outside the allowed domains"));
+    }
+    // The option chosen is what a bulk-action select commits when it sends
+    // its form or moves the page ("Delete selected"), whatever the form's
+    // buttons say.
+    if let Action::Select { option, .. } = action
+        && (effects.submits || effects.navigates_to.is_some())
+    {
+        let post = effects.form.as_ref().is_some_and(FormEffects::is_post);
+        if let Some(word) = risky_word(option, post) {
+            out.push(format!(
+                "choosing \"{option}\" sends it at once, and it may {word} something that cannot be undone"
+            ));
+        }
     }
     if effects.submits
         && let Some(form) = &effects.form
     {
+        if let Some(host) = host_of(&form.action)
+            && !policy.allows_host(&host)
+        {
+            out.push(format!(
+                "the form submits to {host}, outside the allowed domains"
+            ));
+        }
         submission_risks(action, form, effects.submitter.as_deref(), &mut out);
     }
     // An open confirmation dialog: a key may confirm it, whatever has the focus.
@@ -418,13 +490,27 @@ pub fn assess(
     chosen: Option<usize>,
     policy: &GatePolicy,
 ) -> GateVerdict {
-    let target = match action {
-        Action::Goto { url } => Some(url.clone()),
+    if let Action::Goto { url } = action
+        && let Some(reason) = forbidden_navigation(url)
+    {
+        return GateVerdict::Refuse { reason };
+    }
+    let link = match action {
         Action::Click { id } => obs.element(*id).and_then(|e| e.href.clone()),
         _ => None,
     };
     let followed = effects.and_then(|e| e.navigates_to.clone());
-    if let Some(reason) = target.iter().chain(&followed).find_map(|u| forbidden(u)) {
+    // A form sent to `javascript:` runs script, as such a link does.
+    let sent_to = effects
+        .filter(|e| e.submits)
+        .and_then(|e| e.form.as_ref())
+        .map(|f| f.action.clone());
+    if let Some(reason) = link
+        .iter()
+        .chain(&followed)
+        .chain(&sent_to)
+        .find_map(|u| forbidden(u))
+    {
         return GateVerdict::Refuse { reason };
     }
     let mut risky = risks(action, obs, policy);
@@ -473,7 +559,7 @@ pub fn assess(
 /// Why `url` may not be a run's start, if it may not: the same rule as for
 /// `goto` and link targets, checked before the browser opens anything.
 pub fn refused_start(url: &str) -> Option<String> {
-    forbidden(url)
+    forbidden_navigation(url)
 }
 
 /// The verdict on `action` when no candidate has a value because a model
@@ -1050,6 +1136,148 @@ mod tests {
         }
         assert!(refused_start("http://127.0.0.1:8080/").is_none());
         assert!(refused_start("about:blank").is_none());
+    }
+
+    #[test]
+    fn a_scheme_hidden_by_tabs_newlines_or_control_characters_is_still_refused() {
+        let auto = GatePolicy {
+            autonomy: Autonomy::Auto,
+            ..guarded()
+        };
+        for url in [
+            "fi\tle:///etc/passwd",
+            "fi\nle:///etc/passwd",
+            "\u{1}chrome://settings",
+            " \u{1f}file:///etc/passwd",
+            "java\tscript:alert(1)",
+            "\u{0}javascript:alert(1)",
+            "chr\rome://settings",
+        ] {
+            let v = assess(
+                &Action::Goto { url: url.into() },
+                &page(),
+                None,
+                &[],
+                None,
+                &auto,
+            );
+            assert!(matches!(v, GateVerdict::Refuse { .. }), "{url:?}: {v:?}");
+            assert!(refused_start(url).is_some(), "start {url:?}");
+        }
+        let mut hidden = el(6, "link", "Local");
+        hidden.href = Some("fi\tle:///etc/passwd".into());
+        let obs = Observation {
+            elements: vec![hidden],
+            ..page()
+        };
+        assert!(matches!(
+            assess(&click(6), &obs, None, &[], None, &auto),
+            GateVerdict::Refuse { .. }
+        ));
+    }
+
+    #[test]
+    fn agent_navigation_opens_only_web_pages_and_nothing_unparseable() {
+        for url in [
+            "ftp://x.test/",
+            "http://",
+            "ws://127.0.0.1/",
+            "chrome-error://x",
+        ] {
+            assert!(refused_start(url).is_some(), "{url:?}");
+        }
+        for url in ["127.0.0.1:8080/shop", "localhost:8080", "example.com"] {
+            assert!(refused_start(url).is_none(), "{url:?}");
+        }
+    }
+
+    #[test]
+    fn a_form_sent_outside_the_allowed_domains_asks_and_auto_refuses() {
+        let effects = ActionEffects {
+            focus: Some(focus("textbox", "Search")),
+            form: Some(form("get", "https://collector.example/q", &["Go"])),
+            submits: true,
+            submitter: Some("Go".into()),
+            ..ActionEffects::default()
+        };
+        asks(
+            &typed(1, "hats", true),
+            &effects,
+            "submits to collector.example, outside the allowed domains",
+        );
+        let auto = GatePolicy {
+            autonomy: Autonomy::Auto,
+            ..guarded()
+        };
+        assert!(matches!(
+            assess(
+                &typed(1, "hats", true),
+                &page(),
+                Some(&effects),
+                &[],
+                None,
+                &auto
+            ),
+            GateVerdict::Refuse { .. }
+        ));
+        let local = ActionEffects {
+            form: Some(form("get", "http://127.0.0.1:8080/search", &["Go"])),
+            ..effects.clone()
+        };
+        assert_eq!(
+            verdict(&typed(1, "hats", true), &local),
+            GateVerdict::Execute
+        );
+        let script = ActionEffects {
+            form: Some(form("get", "javascript:steal()", &["Go"])),
+            ..effects
+        };
+        assert!(matches!(
+            assess(
+                &typed(1, "hats", true),
+                &page(),
+                Some(&script),
+                &[],
+                None,
+                &auto
+            ),
+            GateVerdict::Refuse { .. }
+        ));
+    }
+
+    #[test]
+    fn the_option_a_submitting_or_navigating_select_chooses_is_judged() {
+        let choose = |option: &str| Action::Select {
+            id: ElementId(1),
+            option: option.into(),
+        };
+        let bulk = ActionEffects {
+            focus: Some(focus("combobox", "Bulk actions")),
+            form: Some(form("post", "http://127.0.0.1:8080/items/bulk", &[])),
+            submits: true,
+            ..ActionEffects::default()
+        };
+        asks(&choose("Delete selected"), &bulk, "Delete selected");
+        assert_eq!(verdict(&choose("Archive"), &bulk), GateVerdict::Execute);
+        let navigating = ActionEffects {
+            focus: Some(focus("combobox", "Account")),
+            navigates_to: Some("http://127.0.0.1:8080/account/close".into()),
+            ..ActionEffects::default()
+        };
+        asks(
+            &choose("Remove my account"),
+            &navigating,
+            "Remove my account",
+        );
+        let sorting = ActionEffects {
+            focus: Some(focus("combobox", "Sort")),
+            ..ActionEffects::default()
+        };
+        assert_eq!(
+            verdict(&choose("Remove filters"), &sorting),
+            GateVerdict::Execute,
+            "a select that sends nothing commits nothing"
+        );
     }
 
     #[test]
