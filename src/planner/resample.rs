@@ -8,7 +8,7 @@ use tokio::sync::mpsc::UnboundedSender;
 use super::event::PlanEvent;
 use super::roles::{Roles, StepContext};
 use super::step::StepPlan;
-use crate::domain::{TrajectoryState, choose};
+use crate::domain::{ScoreSample, TrajectoryState, UnreadableRewards, choose};
 
 fn send(events: &Option<UnboundedSender<PlanEvent>>, event: PlanEvent) {
     if let Some(tx) = events {
@@ -20,12 +20,15 @@ fn send(events: &Option<UnboundedSender<PlanEvent>>, event: PlanEvent) {
 /// Adds `samples` reward samples to each scored trajectory of `only` (or of
 /// every live candidate), then chooses again. Each `Scored` event carries the
 /// trajectory's whole sample list, old and new, so applying it replaces.
+/// The new samples are counted by the run's `unreadable` rule, as the first
+/// ones were: otherwise an unreadable re-sample would count differently.
 pub async fn resimulate(
     roles: &Roles,
     ctx: &StepContext,
     plan: &mut StepPlan,
     only: Option<usize>,
     samples: u32,
+    unreadable: UnreadableRewards,
     events: Option<UnboundedSender<PlanEvent>>,
 ) {
     let samples = samples.max(1);
@@ -41,7 +44,8 @@ pub async fn resimulate(
             let events = &events;
             jobs.push(async move {
                 match roles.reward.score(ctx, &trajectory.steps, samples).await {
-                    Ok((more, records)) => {
+                    Ok((mut more, records)) => {
+                        ScoreSample::apply(&mut more, unreadable);
                         trajectory.samples.extend(more);
                         send(
                             events,
@@ -85,5 +89,100 @@ pub async fn resimulate(
                 value: plan.candidates[i].value(),
             },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use async_trait::async_trait;
+
+    use super::*;
+    use crate::domain::{Action, Candidate, ElementId, ImaginedStep, Trajectory, Verdict};
+    use crate::planner::roles::{Answer, Reward};
+
+    /// A reward model whose every answer cannot be read.
+    struct Unreadable;
+
+    #[async_trait]
+    impl Reward for Unreadable {
+        async fn score(
+            &self,
+            _: &StepContext,
+            _: &[ImaginedStep],
+            samples: u32,
+        ) -> Answer<Vec<ScoreSample>> {
+            let sample = ScoreSample {
+                verdict: None,
+                on_track: None,
+                reasoning: "no verdict in the answer".into(),
+                counts_zero: false,
+            };
+            Ok((vec![sample; samples as usize], Vec::new()))
+        }
+
+        async fn value(&self, ctx: &StepContext, samples: u32) -> Answer<Vec<ScoreSample>> {
+            self.score(ctx, &[], samples).await
+        }
+    }
+
+    fn scored_plan() -> StepPlan {
+        let first = ScoreSample {
+            verdict: Some(Verdict::Success),
+            on_track: Some(true),
+            reasoning: String::new(),
+            counts_zero: false,
+        };
+        let trajectory = Trajectory {
+            steps: vec![ImaginedStep {
+                action: Some(Action::Click { id: ElementId(1) }),
+                said: None,
+                change: "the cart opens".into(),
+            }],
+            samples: vec![first],
+            state: TrajectoryState::Scored,
+            error: None,
+        };
+        StepPlan {
+            candidates: vec![Candidate {
+                action: Action::Click { id: ElementId(1) },
+                count: 1,
+                prior: 1.0,
+                first_seen: 0,
+                refined_out: false,
+                trajectories: vec![trajectory],
+                direct_samples: Vec::new(),
+            }],
+            chosen: None,
+            samples: 1,
+            unreadable: 0,
+            calls: Vec::new(),
+        }
+    }
+
+    #[tokio::test]
+    async fn an_unreadable_resample_counts_by_the_runs_rule() {
+        let mut roles = crate::planner::offline::roles().expect("offline roles");
+        roles.reward = Arc::new(Unreadable);
+        let ctx = StepContext {
+            task: "buy a charger".into(),
+            observation: Arc::default(),
+            screenshot: None,
+            history: Vec::new(),
+        };
+        for (rule, counts_zero) in [
+            (UnreadableRewards::Zero, true),
+            (UnreadableRewards::Skip, false),
+        ] {
+            let mut plan = scored_plan();
+            resimulate(&roles, &ctx, &mut plan, None, 2, rule, None).await;
+            let samples = &plan.candidates[0].trajectories[0].samples;
+            assert_eq!(samples.len(), 3, "the first sample and two new ones");
+            assert!(
+                samples[1..].iter().all(|s| s.counts_zero == counts_zero),
+                "{rule:?}: {samples:?}"
+            );
+        }
     }
 }

@@ -144,8 +144,16 @@ impl Decider for PersonDecider {
                     only,
                     samples,
                 } if s == step => {
-                    let work =
-                        resimulate(point.roles, point.ctx, point.plan, only, samples, events);
+                    let unreadable = point.settings.unreadable_rewards;
+                    let work = resimulate(
+                        point.roles,
+                        point.ctx,
+                        point.plan,
+                        only,
+                        samples,
+                        unreadable,
+                        events,
+                    );
                     tokio::select! {
                         () = work => {}
                         order = self.orders.recv() => match order {
