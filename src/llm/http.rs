@@ -177,10 +177,31 @@ impl JsonPost {
     }
 }
 
-/// A refused request whose error body speaks of images, content parts or
-/// vision (llama.cpp's text-only chat templates answer 500 `can only
-/// concatenate str (not "list") to str`), as [`LlmError::VisionRefused`].
-/// Rate limits stay what they are: they pass.
+/// The statuses a model server answers an image it cannot read with: a bad
+/// request or media type, an unprocessable body, or (llama.cpp's text-only
+/// chat templates) a template that failed on a list of content parts.
+/// Gateway errors, rate limits and the like are about something else.
+const REFUSAL_STATUSES: [u16; 4] = [400, 415, 422, 500];
+
+/// Phrases of a refusal to read images or content parts, lower case, with
+/// JSON's escaping of quotes removed: llama.cpp's `can only concatenate str
+/// (not "list") to str`, Ollama's `does not support images`, and messages
+/// that a content must be a string. Bare words like `content` or `list`
+/// are not enough: OpenAI's `messages[1].content: string too long` and a
+/// proxy page's `<meta content=...>` are other failures.
+const REFUSAL_PHRASES: [&str; 7] = [
+    "image",
+    "vision",
+    "multimodal",
+    "not \"list\"",
+    "must be a string",
+    "should be a valid string",
+    "content parts",
+];
+
+/// A refused request with images (only those are passed here) whose status
+/// and error body say the server cannot read them, as
+/// [`LlmError::VisionRefused`], which is not retried.
 fn vision_refusal(failure: Failure) -> Failure {
     let LlmError::Status {
         role,
@@ -191,11 +212,11 @@ fn vision_refusal(failure: Failure) -> Failure {
     else {
         return failure;
     };
-    let lower = body.to_ascii_lowercase();
-    let speaks_of_parts = ["image", "content", "list", "multimodal", "vision"]
-        .iter()
-        .any(|w| lower.contains(w));
-    let error = if status != 429 && (400..=599).contains(&status) && speaks_of_parts {
+    let lower = body.to_ascii_lowercase().replace('\\', "");
+    // An HTML page is a proxy's or gateway's, not the model server's answer.
+    let html = lower.trim_start().starts_with('<');
+    let refuses_parts = REFUSAL_PHRASES.iter().any(|p| lower.contains(p));
+    let error = if REFUSAL_STATUSES.contains(&status) && !html && refuses_parts {
         LlmError::VisionRefused {
             role,
             endpoint,
@@ -345,6 +366,19 @@ mod tests {
         );
         let ollama = vision_refusal(status(400, "model does not support images"));
         assert!(matches!(ollama.error, LlmError::VisionRefused { .. }));
+        for (code, body) in [
+            (400, r#"{"error":"messages.0.content must be a string"}"#),
+            (422, r#"{"detail":"image_url parts are not supported"}"#),
+            (415, "this model is not multimodal"),
+        ] {
+            assert!(
+                matches!(
+                    vision_refusal(status(code, body)).error,
+                    LlmError::VisionRefused { .. }
+                ),
+                "{code} {body}"
+            );
+        }
     }
 
     #[test]
@@ -353,6 +387,21 @@ mod tests {
             (429, "too many image requests"),
             (500, "out of memory"),
             (503, ""),
+            // A gateway's error page, whatever words its markup holds.
+            (
+                502,
+                r#"<html><head><meta content="text/html"></head><body>Bad Gateway: image list</body></html>"#,
+            ),
+            (
+                500,
+                r#"<html><meta content="width=device-width"><body>proxy error (images)</body></html>"#,
+            ),
+            // A too-long message is not a refusal of images.
+            (
+                400,
+                r#"{"error":{"message":"Invalid 'messages[1].content': string too long.","type":"invalid_request_error"}}"#,
+            ),
+            (422, r#"{"detail":"the content list is empty"}"#),
         ] {
             let kept = vision_refusal(status(code, body));
             assert!(
