@@ -81,6 +81,9 @@ pub enum Effect {
     Decide {
         step: u32,
         decision: Decision,
+        /// The candidate an execution is, when a person picked one (see
+        /// [`Pick::candidate`]); `None` for anything else.
+        candidate: Option<usize>,
     },
     Expand {
         step: u32,
@@ -97,6 +100,8 @@ pub enum Effect {
         step: u32,
         ticket: u32,
         action: Action,
+        /// The candidate `action` is, as in [`Effect::Decide`].
+        candidate: Option<usize>,
     },
     /// Replay: show recorded step `step` (the runtime rebuilds the state
     /// from the journal up to the end of that step).
@@ -246,6 +251,15 @@ fn deciding(state: &State) -> bool {
 
 /// Sends a decision for the open question; the question is then closed.
 fn decide(state: &mut State, decision: Decision) -> Vec<Effect> {
+    decide_candidate(state, decision, None)
+}
+
+/// [`decide`] for a pick of the proposal's candidate `candidate`.
+fn decide_candidate(
+    state: &mut State,
+    decision: Decision,
+    candidate: Option<usize>,
+) -> Vec<Effect> {
     let Some(asking) = state.asking.take() else {
         return Vec::new();
     };
@@ -254,6 +268,7 @@ fn decide(state: &mut State, decision: Decision) -> Vec<Effect> {
     vec![Effect::Decide {
         step: asking.step,
         decision,
+        candidate,
     }]
 }
 
@@ -266,14 +281,20 @@ fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
     };
     // The run loop does not read the effects of a refined-out candidate (it
     // sends "nothing known" for it): picking one is read like an edit.
-    let index = state
-        .candidates
-        .iter()
-        .position(|c| c.action == pick.action && !c.refined_out);
+    let index = pick
+        .candidate
+        .filter(|&i| state.candidates.get(i).is_some_and(|c| !c.refined_out))
+        .or_else(|| {
+            state
+                .candidates
+                .iter()
+                .position(|c| c.action == pick.action && !c.refined_out)
+        });
     let known = index.and_then(|i| asking.effects.get(i)).cloned();
     if known.is_none() && pick::reads_page(&pick.action) {
         state.tickets += 1;
         let (step, ticket, action) = (asking.step, state.tickets, pick.action.clone());
+        let candidate = pick.candidate;
         asking.checking = Some((ticket, pick));
         state.phase = Phase::Checking;
         state.ui.overlay = None;
@@ -281,6 +302,7 @@ fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
             step,
             ticket,
             action,
+            candidate,
         }];
     }
     judge_pick(state, pick, known.as_ref())
@@ -313,13 +335,14 @@ fn judge_pick(state: &mut State, pick: Pick, effects: Option<&ActionEffects>) ->
             })));
             Vec::new()
         }
-        _ => decide(
+        _ => decide_candidate(
             state,
             Decision::Execute {
                 action: pick.action,
                 decided_by: pick.decided_by,
                 reason: pick.reason,
             },
+            pick.candidate,
         ),
     }
 }
@@ -336,13 +359,14 @@ fn confirm_pick(state: &mut State, confirm: ConfirmPick, input: &Input) -> Vec<E
         state.notice(format!("not executed: {}; choose again", pick.action));
         return Vec::new();
     }
-    decide(
+    decide_candidate(
         state,
         Decision::Execute {
             action: pick.action,
             decided_by: pick.decided_by,
             reason: format!("{}, confirming: {}", pick.reason, reasons.join("; ")),
         },
+        pick.candidate,
     )
 }
 
@@ -383,6 +407,7 @@ fn approve(state: &mut State, by_person: bool) -> Vec<Effect> {
                 // The question named the gate's reasons; approving answers them.
                 confirmed: true,
                 edited: false,
+                candidate: Some(state.ui.selected),
             }
         }
         _ => Pick {
@@ -391,6 +416,7 @@ fn approve(state: &mut State, by_person: bool) -> Vec<Effect> {
             reason: "a person picked another candidate".to_string(),
             confirmed: false,
             edited: false,
+            candidate: Some(state.ui.selected),
         },
     };
     carry_out(state, pick)
@@ -672,6 +698,8 @@ fn submit(state: &mut State, mut editor: Box<Editor>) -> Vec<Effect> {
                     reason: "a person edited the action".into(),
                     confirmed: false,
                     edited: true,
+                    // Taken as written, even when it reads like a masked candidate.
+                    candidate: None,
                 },
             ),
             Err(e) => {
@@ -688,6 +716,7 @@ fn submit(state: &mut State, mut editor: Box<Editor>) -> Vec<Effect> {
                 reason: "a person stopped the run with an answer".into(),
                 confirmed: false,
                 edited: false,
+                candidate: None,
             },
         ),
         EditPurpose::JumpStep => {

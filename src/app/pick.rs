@@ -72,6 +72,11 @@ pub struct Pick {
     /// It came from the override editor, which opens again on a refusal so
     /// the person can correct it.
     pub edited: bool,
+    /// The proposal's candidate it is, when the person picked one. Shown
+    /// candidates are masked, and two of them may read the same
+    /// (`type [5] [********]` for two passwords): the index is what says
+    /// which real action was meant.
+    pub candidate: Option<usize>,
 }
 
 #[cfg(test)]

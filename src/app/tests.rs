@@ -195,6 +195,7 @@ fn executes(effects: &[Effect]) -> Option<(&Action, DecidedBy)> {
                     Decision::Execute {
                         action, decided_by, ..
                     },
+                ..
             },
         ] => Some((action, *decided_by)),
         _ => None,
@@ -303,6 +304,8 @@ fn an_override_with_a_bad_action_shows_the_error_and_executes_nothing() {
             step: 1,
             ticket,
             action,
+            // An edit is no candidate, even one that reads like one.
+            candidate: None,
         },
     ] = effects.as_slice()
     else {
@@ -401,7 +404,8 @@ fn a_decision_during_expansion_cancels_it() {
         effects.as_slice(),
         [Effect::Decide {
             step: 1,
-            decision: Decision::Skip { task: None, .. }
+            decision: Decision::Skip { task: None, .. },
+            candidate: None,
         }]
     ));
 }
@@ -870,12 +874,18 @@ fn approving_another_risky_candidate_waits_for_a_yes() {
     let [
         Effect::Decide {
             decision: Decision::Execute { reason, .. },
+            candidate: Some(picked),
             ..
         },
     ] = effects.as_slice()
     else {
-        unreachable!()
+        panic!("the pick names its candidate: {effects:?}")
     };
+    // The index, not the (maybe masked) text, says which action is meant.
+    assert_eq!(
+        state.candidates[*picked].action,
+        Action::Click { id: ElementId(2) }
+    );
     assert!(
         reason.contains("confirming") && reason.contains("Place order"),
         "{reason}"

@@ -163,11 +163,15 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                 tracing::debug!(?effect, "effect");
                 let order = match effect {
                     Effect::Quit => break 'main,
-                    Effect::Decide { step, decision } => {
+                    Effect::Decide {
+                        step,
+                        decision,
+                        candidate,
+                    } => {
                         halted |= matches!(decision, crate::planner::decide::Decision::Halt { .. });
                         Order::Decide {
                             step,
-                            decision: tagger.unmask(decision),
+                            decision: tagger.unmask(step, candidate, decision),
                         }
                     }
                     Effect::Expand { step, only } => Order::Expand { step, only },
@@ -175,10 +179,11 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                         step,
                         ticket,
                         action,
+                        candidate,
                     } => Order::Assess {
                         step,
                         ticket,
-                        action: tagger.unmask_action(action),
+                        action: tagger.unmask_action(step, candidate, action),
                     },
                     // Only a replay steps through recorded steps.
                     Effect::ShowStep { .. } => continue,
@@ -297,9 +302,18 @@ struct Tagger {
     step: u32,
     record: Option<UnboundedSender<PlanEvent>>,
     masker: Masker,
-    /// Candidate actions as shown (masked) to the actions they stand for: a
-    /// person approving `type [5] [********]` means the password, not the stars.
-    originals: std::collections::HashMap<String, crate::domain::Action>,
+    /// The latest proposal's candidates by (step, index), each as shown
+    /// (masked) and as proposed: a person approving `type [5] [********]`
+    /// means the password, not the stars. Keyed by index, not by the shown
+    /// text, as two passwords mask to the same text.
+    originals: std::collections::HashMap<(u32, usize), Original>,
+}
+
+/// A candidate action as the person saw it and as it was proposed.
+#[derive(Debug)]
+struct Original {
+    shown: crate::domain::Action,
+    real: crate::domain::Action,
 }
 
 impl Tagger {
@@ -321,10 +335,17 @@ impl Tagger {
             },
         ) = (&event, &shown)
         {
-            for (real, masked) in candidates.iter().zip(masked) {
+            // A new proposal's indices name other candidates.
+            self.originals.clear();
+            for (i, (real, masked)) in candidates.iter().zip(masked).enumerate() {
                 if real.action != masked.action {
-                    self.originals
-                        .insert(masked.action.to_string(), real.action.clone());
+                    self.originals.insert(
+                        (self.step, i),
+                        Original {
+                            shown: masked.action.clone(),
+                            real: real.action.clone(),
+                        },
+                    );
                 }
             }
         }
@@ -335,9 +356,11 @@ impl Tagger {
     }
 
     /// A person's decision with a masked candidate action put back as it was
-    /// proposed.
+    /// proposed: the pick of `candidate` of step `step`'s proposal.
     fn unmask(
         &self,
+        step: u32,
+        candidate: Option<usize>,
         decision: crate::planner::decide::Decision,
     ) -> crate::planner::decide::Decision {
         use crate::planner::decide::Decision;
@@ -347,7 +370,7 @@ impl Tagger {
                 decided_by,
                 reason,
             } => Decision::Execute {
-                action: self.unmask_action(action),
+                action: self.unmask_action(step, candidate, action),
                 decided_by,
                 reason,
             },
@@ -355,12 +378,19 @@ impl Tagger {
         }
     }
 
-    /// A candidate action as it was proposed, when the person saw it masked.
-    fn unmask_action(&self, action: crate::domain::Action) -> crate::domain::Action {
-        self.originals
-            .get(&action.to_string())
-            .cloned()
-            .unwrap_or(action)
+    /// Candidate `candidate`'s action as it was proposed, when the person
+    /// saw it masked and `action` is what they saw; anything else (an edit)
+    /// is taken as written.
+    fn unmask_action(
+        &self,
+        step: u32,
+        candidate: Option<usize>,
+        action: crate::domain::Action,
+    ) -> crate::domain::Action {
+        match candidate.and_then(|i| self.originals.get(&(step, i))) {
+            Some(o) if o.shown == action => o.real.clone(),
+            _ => action,
+        }
     }
 
     /// Tags every event already waiting, in order, onto `batch`.
@@ -382,9 +412,11 @@ fn mask_question(masker: &Masker, msg: Msg) -> Msg {
             effects,
         } => Msg::Asked {
             step,
-            proposed: proposed.map(|p| masker.mask(&p).unwrap_or(p)),
+            proposed: proposed.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p))),
             // Effects name fields and addresses, which may hold secrets too.
-            effects: masker.mask(&effects).unwrap_or(effects),
+            effects: masker
+                .mask(&effects)
+                .unwrap_or_else(|| effects.iter().map(|_| redacted_effects()).collect()),
         },
         Msg::Assessed {
             step,
@@ -393,15 +425,40 @@ fn mask_question(masker: &Masker, msg: Msg) -> Msg {
         } => Msg::Assessed {
             step,
             ticket,
-            effects: masker.mask(&effects).unwrap_or(effects),
+            effects: masker.mask(&effects).unwrap_or_else(redacted_effects),
         },
         Msg::WorkDone { step, proposed } => Msg::WorkDone {
             step,
-            proposed: proposed.map(|p| masker.mask(&p).unwrap_or(p)),
+            proposed: proposed.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p))),
         },
         other => other,
     }
 }
+
+/// What is shown of a proposal that could not be masked: which candidate
+/// and who chose it, but none of the gate's words, which may quote a field.
+fn redacted_proposal(p: crate::planner::decide::Proposed) -> crate::planner::decide::Proposed {
+    use crate::planner::gate::GateVerdict;
+    let verdict = match p.verdict {
+        GateVerdict::Execute => GateVerdict::Execute,
+        GateVerdict::Ask { .. } => GateVerdict::Ask {
+            reasons: vec![UNMASKABLE.into()],
+        },
+        GateVerdict::Refuse { .. } => GateVerdict::Refuse {
+            reason: UNMASKABLE.into(),
+        },
+    };
+    crate::planner::decide::Proposed { verdict, ..p }
+}
+
+/// What is shown of effects that could not be masked: that they are not
+/// known, which the inspector reads as a reason to ask, as for a browser
+/// that could not tell.
+fn redacted_effects() -> crate::domain::effects::ActionEffects {
+    crate::domain::effects::ActionEffects::unreadable(UNMASKABLE)
+}
+
+const UNMASKABLE: &str = "not shown: it could not be masked";
 
 /// Terminal input on a thread of its own (crossterm's reads block).
 pub(crate) fn spawn_input(

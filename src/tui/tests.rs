@@ -324,14 +324,73 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
         panic!("a proposal stays one");
     };
     assert_eq!(candidates[0].action.to_string(), "type [5] [********] [1]");
-    let Decision::Execute { action, .. } = tagger.unmask(Decision::Execute {
-        action: candidates[0].action.clone(),
-        decided_by: crate::domain::DecidedBy::Human,
-        reason: "approved".into(),
-    }) else {
+    let Decision::Execute { action, .. } = tagger.unmask(
+        1,
+        Some(0),
+        Decision::Execute {
+            action: candidates[0].action.clone(),
+            decided_by: crate::domain::DecidedBy::Human,
+            reason: "approved".into(),
+        },
+    ) else {
         panic!("still an execution");
     };
     assert_eq!(action, typed, "the real password is typed");
+    // An edit that reads like the masked candidate is taken as written.
+    let edited = tagger.unmask_action(1, None, candidates[0].action.clone());
+    assert_eq!(edited, candidates[0].action);
+}
+
+/// Two candidates typing different passwords into one field read the same
+/// masked; approving one executes that one, not whichever was seen last.
+#[test]
+fn two_candidates_that_mask_alike_are_unmasked_by_their_index() {
+    use crate::session::mask::Masker;
+    let mut tagger = super::Tagger {
+        step: 0,
+        record: None,
+        masker: Masker::new(),
+        originals: Default::default(),
+    };
+    let observed: PlanEvent = serde_json::from_value(serde_json::json!({
+        "kind": "observed", "step": 3,
+        "observation": {"url": "http://127.0.0.1/signin", "title": "Sign in", "tabs": [],
+            "scroll": {"x": 0.0, "y": 0.0, "viewport_width": 0.0, "viewport_height": 0.0,
+                       "page_width": 0.0, "page_height": 0.0},
+            "elements": [{"id": 5, "role": "textbox", "name": "Password", "input_type": "password",
+                          "bbox": {"x": 0.0, "y": 0.0, "width": 1.0, "height": 1.0}}]}
+    }))
+    .expect("an observation event");
+    tagger.tag(observed);
+    let typing = |pw: &str| Action::Type {
+        id: ElementId(5),
+        text: pw.into(),
+        enter: true,
+    };
+    let (first, second) = (typing("first-secret-1"), typing("second-secret-2"));
+    let proposed: PlanEvent = serde_json::from_value(serde_json::json!({
+        "kind": "proposed", "samples": 2, "unreadable": 0,
+        "candidates": [
+            {"action": first.to_string(), "count": 1, "prior": 0.5, "first_seen": 0},
+            {"action": second.to_string(), "count": 1, "prior": 0.5, "first_seen": 1}]
+    }))
+    .expect("a proposal event");
+    let Msg::Plan {
+        event: PlanEvent::Proposed { candidates, .. },
+        ..
+    } = tagger.tag(proposed)
+    else {
+        panic!("a proposal stays one");
+    };
+    assert_eq!(
+        candidates[0].action, candidates[1].action,
+        "both read the same"
+    );
+    let shown = candidates[0].action.clone();
+    assert_eq!(tagger.unmask_action(3, Some(0), shown.clone()), first);
+    assert_eq!(tagger.unmask_action(3, Some(1), shown.clone()), second);
+    // A pick of another step's proposal is not this one's candidate.
+    assert_eq!(tagger.unmask_action(2, Some(1), shown.clone()), shown);
 }
 
 /// A call that failed after its retries says so, with its requests and error.
