@@ -1088,3 +1088,74 @@ async fn selects_that_submit_and_a_focused_script_link(b: &CdpBrowser) {
         "Enter on a focused javascript: link: {effects:?} -> {verdict:?}"
     );
 }
+
+/// Keys pressed while the focus is in a cross-origin frame or a closed shadow root go
+/// somewhere the effects script cannot read, so guarded asks; a select outside any form
+/// that jumps on change is judged by where its option goes, and one whose handler cannot
+/// be read asks.
+#[tokio::test(flavor = "multi_thread")]
+async fn focus_out_of_sight_and_formless_selects_that_act_on_change_ask() {
+    dreamscope::install_crypto_provider();
+    let shared = Shared::start();
+    let b = shared.attach().await;
+    let fixtures = common::fixture_server().await;
+    let url = fixtures.url("/fixtures/hidden_focus.html");
+    open(&b, &url).await;
+    let policy = GatePolicy::for_start(Autonomy::Guarded, &url, &[]);
+    let enter = Action::Press {
+        keys: "Enter".into(),
+    };
+    for button in ["Focus the frame", "Focus the widget"] {
+        let page = observe(&b).await;
+        act(
+            &b,
+            Action::Click {
+                id: find(&page, "button", button),
+            },
+        )
+        .await;
+        let effects = b.effects(&enter).await.expect("effects are read");
+        assert_eq!(
+            effects.unreadable.as_deref(),
+            Some("the focus is inside a frame dreamscope cannot read"),
+            "{button}: {effects:?}"
+        );
+        let verdict = gate::assess(&enter, &page, Some(&effects), &[], None, &policy);
+        assert!(
+            matches!(verdict, GateVerdict::Ask { .. }),
+            "{button}: {verdict:?}"
+        );
+    }
+
+    let page = observe(&b).await;
+    let close = Action::Select {
+        id: find(&page, "combobox", "Go to"),
+        option: "Delete my account".into(),
+    };
+    let effects = b.effects(&close).await.expect("effects are read");
+    assert_eq!(
+        effects.navigates_to,
+        Some(fixtures.url("/account/delete")),
+        "{effects:?}"
+    );
+    let verdict = gate::assess(&close, &page, Some(&effects), &[], None, &policy);
+    let GateVerdict::Ask { reasons } = &verdict else {
+        panic!("choosing to delete the account must ask: {verdict:?}")
+    };
+    assert!(
+        reasons.iter().any(|r| r.contains("Delete my account")),
+        "{reasons:?}"
+    );
+
+    let tool = Action::Select {
+        id: find(&page, "combobox", "Tool"),
+        option: "Wipe".into(),
+    };
+    let effects = b.effects(&tool).await.expect("effects are read");
+    assert!(effects.unreadable.is_some(), "{effects:?}");
+    assert!(matches!(
+        gate::assess(&tool, &page, Some(&effects), &[], None, &policy),
+        GateVerdict::Ask { .. }
+    ));
+    let _ = b.close().await;
+}

@@ -844,6 +844,11 @@ impl Actor {
             (Some(id), None) => return Err(BrowserError::NotObserved(id)),
         };
         let id = id.map_or(-1, |id| i64::from(id.0));
+        // The option a select chooses: a jump menu goes where it points.
+        let option = match action {
+            Action::Select { option, .. } => option.as_str(),
+            _ => "",
+        };
         let json: String = self
             .call_function(
                 world,
@@ -852,6 +857,7 @@ impl Actor {
                     serde_json::json!(id),
                     serde_json::json!(kind),
                     serde_json::json!(key),
+                    serde_json::json!(option),
                 ],
                 "reading what the action triggers",
             )

@@ -4,24 +4,42 @@
 // open confirmation dialog. `id` is the element the action names (-1 for a
 // key press, which goes to whatever has the focus); `kind` is the action's
 // operation; `key` the pressed key (Enter for `type ... [1]`, ModEnter for
-// Control+Enter or Meta+Enter, which many comment boxes submit on, '' for none).
-(id, kind, key) => {
+// Control+Enter or Meta+Enter, which many comment boxes submit on, '' for none);
+// `option` the text (or value) of the option a select action chooses.
+(id, kind, key, option) => {
   const squash = (s) => (s || '').replace(/\s+/g, ' ').trim();
   const clip = (s, n) => (s.length > n ? s.slice(0, n - 1) + '\u2026' : s);
   const ds = globalThis.__dreamscope;
 
+  // The element that has the focus, through open shadow roots and readable
+  // frames; `hidden` is set when the focus went on into something this
+  // script cannot read (a cross-origin frame, an object or embed, a closed
+  // shadow root), where no one can tell what a key press does.
+  const FRAMES = new Set(['IFRAME', 'FRAME', 'OBJECT', 'EMBED']);
+  const FOCUSABLE = new Set(['A', 'AREA', 'BUTTON', 'INPUT', 'SELECT', 'TEXTAREA', 'SUMMARY', 'AUDIO', 'VIDEO', 'DIALOG']);
   function deepActive(doc) {
     let a = doc.activeElement;
+    let hidden = false;
     while (a) {
-      if (a.shadowRoot && a.shadowRoot.activeElement) a = a.shadowRoot.activeElement;
-      else if (a.tagName === 'IFRAME') {
+      if (a.shadowRoot && a.shadowRoot.activeElement) { a = a.shadowRoot.activeElement; continue; }
+      if (FRAMES.has(a.tagName)) {
         let d = null;
         try { d = a.contentDocument; } catch (e) { d = null; }
-        if (!d || !d.activeElement) break;
-        a = d.activeElement;
-      } else break;
+        if (d && d.activeElement && d.activeElement !== d.body && d.activeElement !== d.documentElement) {
+          a = d.activeElement;
+          continue;
+        }
+        // A readable frame whose body has the focus: keys go to its page.
+        if (!d) hidden = true;
+        break;
+      }
+      // The focus stays on a host that cannot take it itself when it sits in
+      // the host's closed shadow root.
+      if (!a.shadowRoot && a.tagName !== 'BODY' && a.tagName !== 'HTML' && !FOCUSABLE.has(a.tagName)
+        && !a.hasAttribute('tabindex') && !a.isContentEditable) hidden = true;
+      break;
     }
-    return a;
+    return { el: a, hidden };
   }
 
   const TEXT_INPUTS = new Set(['text', 'email', 'search', 'tel', 'url', 'password', 'number', 'date', 'time',
@@ -122,6 +140,22 @@
     return says(el) || says(form) || !Array.from(form.elements).some(isSubmitControl);
   }
 
+  // A select outside any form that acts on change: an inline handler, or
+  // options whose values are addresses (the jump menu that sets `location`).
+  // The chosen option's address is where it goes; a handler that does
+  // something else cannot be read from here, and not knowing is said so.
+  const URLISH = /^(\/|\.\.?\/|\?|#|[a-z][a-z0-9+.-]*:)/i;
+  function formlessSelect(el, out) {
+    const handler = ['onchange', 'oninput', 'onclick'].some((a) => el.hasAttribute(a));
+    const addresses = Array.from(el.options).filter((o) => o.value && URLISH.test(o.value.trim()));
+    if (!handler && addresses.length === 0) return;
+    const chosen = Array.from(el.options).find((o) => squash(o.textContent) === squash(option) || o.value === option);
+    if (chosen && chosen.value && URLISH.test(chosen.value.trim())) {
+      try { out.navigates_to = String(new URL(chosen.value.trim(), document.baseURI)); return; } catch (e) { /* unreadable below */ }
+    }
+    if (handler) out.unreadable = 'the list runs a script on change that may navigate or submit';
+  }
+
   function openDialog() {
     let found = null;
     for (const el of document.querySelectorAll('[aria-modal="true"], dialog[open], [role="dialog"], [role="alertdialog"]')) {
@@ -132,16 +166,18 @@
     return found;
   }
 
+  const out = {};
   let el = null;
   if (id >= 0) {
     el = ds && ds.nodes[id];
     if (!el || !el.isConnected) return JSON.stringify({ gone: true });
   } else {
-    el = deepActive(document);
+    const active = deepActive(document);
+    el = active.el;
     if (el && (el.tagName === 'BODY' || el.tagName === 'HTML')) el = null;
+    if (active.hidden) out.unreadable = 'the focus is inside a frame dreamscope cannot read';
   }
 
-  const out = {};
   const enter = key === 'Enter' || key === 'ModEnter';
   const activates = enter || key === ' ' || key === 'Space';
   if (el) {
@@ -164,6 +200,8 @@
     if (f) {
       out.form = f.json;
       if (kind === 'select' && el.tagName === 'SELECT' && autoSubmits(el, f.form)) submits = true;
+    } else if (kind === 'select' && el.tagName === 'SELECT') {
+      formlessSelect(el, out);
     }
     if (submits && out.form) {
       out.submits = true;
@@ -181,7 +219,7 @@
         .filter((b) => !b.disabled && (!b.checkVisibility || b.checkVisibility()))
         .map((b) => clip(nameOf(b), 200)),
     };
-    const active = deepActive(document);
+    const active = deepActive(document).el;
     if (active && dialog.contains(active) && active !== dialog) d.focused = clip(nameOf(active), 200);
     out.dialog = d;
   }
