@@ -168,3 +168,66 @@ async fn tree_search_backtracks_from_a_promising_dead_end_by_reset_and_replay() 
     server.shutdown().await;
     shop.shutdown().await;
 }
+
+/// The search executes with no one to ask, so it acts as `auto` would: proposals the
+/// gate refuses outright (a local file, a browser page, another site) are skipped and
+/// recorded, never executed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tree_search_skips_what_the_gate_refuses_under_auto() {
+    let shop = SandboxServer::start(Site::Shop, 0).await.unwrap();
+    let refused = [
+        "goto [file:///etc/passwd]",
+        "goto [chrome://settings]",
+        "goto [https://elsewhere.example/]",
+    ];
+    let server = ScriptedServer::start(
+        Script::new()
+            .rule(Rule::role("policy").reply_with(move |r: &ScriptedRequest| {
+                let n = r.n.max(1) as usize;
+                (0..n).map(|i| answer(refused[i % 3])).collect()
+            }))
+            .rule(Rule::role("reward").reply_with(|r: &ScriptedRequest| {
+                vec![judgement("failure", "no"); r.n.max(1) as usize]
+            })),
+    )
+    .await
+    .unwrap();
+    let browser = common::launch().await;
+    let site = SandboxSite::new(&browser, shop.url()).unwrap();
+    let settings = TreeSettings {
+        branching: 3,
+        max_depth: 1,
+        budget: 4,
+        proposals: 3,
+        value_samples: 1,
+    };
+    let outcome = tree_search(&site, &roles(&server), "Open the settings", settings)
+        .await
+        .unwrap();
+
+    let skipped: Vec<&str> = outcome
+        .skipped
+        .iter()
+        .map(|s| s.actions[0].as_str())
+        .collect();
+    assert_eq!(skipped.len(), 3, "{outcome:#?}");
+    for url in [
+        "file:///etc/passwd",
+        "chrome://settings",
+        "elsewhere.example",
+    ] {
+        assert!(skipped.iter().any(|a| a.contains(url)), "{skipped:?}");
+    }
+    assert_eq!(outcome.actions_executed, 0, "{outcome:#?}");
+    assert_eq!(
+        outcome.nodes.len(),
+        1,
+        "only the root: {:#?}",
+        outcome.nodes
+    );
+    let (page, _) = browser.observe(Default::default()).await.unwrap();
+    assert!(page.url.starts_with(shop.url()), "{}", page.url);
+    let _ = browser.close().await;
+    server.shutdown().await;
+    shop.shutdown().await;
+}

@@ -15,6 +15,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
 
+use super::gate::{self, Autonomy, GatePolicy, GateVerdict};
 use super::roles::{CallRecord, Roles, StepContext};
 use super::step::rank;
 use crate::domain::{Action, Executed, Observation, ScoreSample};
@@ -95,8 +96,30 @@ pub struct TreeOutcome {
     pub resets: usize,
     /// Actions executed in the browser, replays included.
     pub actions_executed: usize,
+    /// Proposals never executed because the gate refuses them even under
+    /// `auto` (a local file, a browser page, a site other than the sandbox's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub skipped: Vec<TreeSkip>,
     #[serde(skip)]
     pub calls: Vec<CallRecord>,
+}
+
+/// A proposal the search did not execute, and the gate's reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TreeSkip {
+    /// The node's actions with the refused one last, in canonical text.
+    pub actions: Vec<String>,
+    pub reason: String,
+}
+
+/// Why the gate refuses `action` on `obs` outright, if it does: the search
+/// executes with no person to ask, so it acts as `auto` would, which still
+/// never opens a local file or browser page, or leaves the allowed domains.
+fn refusal(action: &Action, obs: &Observation, policy: &GatePolicy) -> Option<String> {
+    match gate::assess(action, obs, None, &[], None, policy) {
+        GateVerdict::Refuse { reason } => Some(reason),
+        _ => None,
+    }
 }
 
 struct Node {
@@ -150,6 +173,8 @@ struct Search<'a> {
     /// The node whose page the browser shows (None: unknown, after a failure).
     at: Option<usize>,
     outcome: TreeOutcome,
+    /// `auto` on the sandbox's own host (the start page's).
+    policy: GatePolicy,
 }
 
 impl Search<'_> {
@@ -276,6 +301,14 @@ impl Search<'_> {
             }
             let mut actions = prefix.clone();
             actions.push(candidate.action.clone());
+            if let Some(reason) = refusal(&candidate.action, &obs, &self.policy) {
+                tracing::info!("tree search: skipping `{}`: {reason}", candidate.action);
+                self.outcome.skipped.push(TreeSkip {
+                    actions: history(&actions),
+                    reason,
+                });
+                continue;
+            }
             let mut described = described_prefix.clone();
             described.push(Executed::on(&candidate.action, &obs).to_string());
             let child = self.nodes.len();
@@ -351,8 +384,10 @@ pub async fn tree_search(
         nodes: Vec::new(),
         at: None,
         outcome: TreeOutcome::default(),
+        policy: GatePolicy::for_start(Autonomy::Auto, "about:blank", &[]),
     };
     let root = Arc::new(site.reset().await?);
+    search.policy = GatePolicy::for_start(Autonomy::Auto, &root.url, &[]);
     search.outcome.resets += 1;
     search.nodes.push(Node {
         actions: Vec::new(),
@@ -423,6 +458,29 @@ mod tests {
         }
         let order: Vec<usize> = std::iter::from_fn(|| heap.pop().map(|o| o.index)).collect();
         assert_eq!(order, vec![2, 5, 3, 1]);
+    }
+
+    #[test]
+    fn proposals_the_gate_refuses_under_auto_are_not_executed() {
+        let obs = Observation {
+            url: "http://127.0.0.1:8080/".into(),
+            ..Observation::default()
+        };
+        let policy = GatePolicy::for_start(Autonomy::Auto, &obs.url, &[]);
+        let goto = |url: &str| Action::Goto { url: url.into() };
+        for url in [
+            "file:///etc/passwd",
+            "chrome://settings",
+            "javascript:alert(1)",
+            "https://elsewhere.example/",
+        ] {
+            assert!(refusal(&goto(url), &obs, &policy).is_some(), "{url}");
+        }
+        assert_eq!(
+            refusal(&goto("http://127.0.0.1:8080/cart"), &obs, &policy),
+            None
+        );
+        assert_eq!(refusal(&Action::GoBack, &obs, &policy), None);
     }
 
     #[test]
