@@ -46,6 +46,9 @@ pub struct OwnedChromium {
     child: Child,
     /// Chromium's process group: its pid, as it leads the group.
     group: libc::pid_t,
+    /// The leader was reaped: its pid, and so the group id, may belong to
+    /// another process now, and the group is not signalled any more.
+    reaped: bool,
     profile: Option<ProfileDir>,
     reaper: Option<Reaper>,
 }
@@ -80,10 +83,13 @@ impl OwnedChromium {
         args.push(format!("--user-data-dir={}", profile.path().display()));
 
         let executable = launch.executable.clone();
-        let spawned = on_launcher(move || spawn_dying_with_us(&executable, &args))
-            .await
-            .map_err(str::to_string)
-            .and_then(|r| r.map_err(|e| e.to_string()));
+        let spawned = on_launcher(
+            move || spawn_dying_with_us(&executable, &args),
+            end_unclaimed,
+        )
+        .await
+        .map_err(str::to_string)
+        .and_then(|r| r.map_err(|e| e.to_string()));
         let mut child = match spawned {
             Ok(c) => c,
             Err(e) => {
@@ -103,6 +109,7 @@ impl OwnedChromium {
         let mut owned = OwnedChromium {
             child,
             group,
+            reaped: false,
             profile: Some(profile),
             reaper,
         };
@@ -115,7 +122,11 @@ impl OwnedChromium {
         match outcome {
             Ok(Ok(ws)) => Ok((owned, ws)),
             Ok(Err(_)) => {
-                // stderr ended without an address: Chromium exited.
+                // stderr ended without an address: Chromium exited. Its
+                // helpers may not have: the group is killed while the
+                // unreaped leader still holds its id, and only then reaped.
+                owned.wait_exited(Duration::from_secs(1)).await;
+                owned.kill_group();
                 let status = owned.exit_status(Duration::from_secs(1)).await;
                 owned.shut_down(Duration::ZERO).await;
                 Err(format!("it exited ({status}): {}", tail.text()))
@@ -138,10 +149,7 @@ impl OwnedChromium {
     /// to close over DevTools), then kills what is left of its process
     /// group, reaps it, removes the profile and dismisses the reaper.
     pub async fn shut_down(mut self, grace: Duration) {
-        let deadline = Instant::now() + grace;
-        while !self.has_exited() && Instant::now() < deadline {
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
+        self.wait_exited(grace).await;
         // Before reaping: until the leader is reaped its pid, and so the
         // group id, cannot be given to another process.
         self.kill_group();
@@ -156,8 +164,19 @@ impl OwnedChromium {
         }
     }
 
+    /// Waits up to `bound` for the leader to exit, without reaping it.
+    async fn wait_exited(&self, bound: Duration) {
+        let deadline = Instant::now() + bound;
+        while !self.has_exited() && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     /// Whether the leader has exited, without reaping it.
     fn has_exited(&self) -> bool {
+        if self.reaped {
+            return true;
+        }
         let Ok(pid) = libc::id_t::try_from(self.group) else {
             return true;
         };
@@ -177,6 +196,10 @@ impl OwnedChromium {
     }
 
     fn kill_group(&self) {
+        if self.reaped {
+            // The id may be another process group's by now.
+            return;
+        }
         // SAFETY: a plain syscall. Chromium leads its own group, so this
         // reaches its helpers and nothing of ours.
         unsafe {
@@ -189,12 +212,19 @@ impl OwnedChromium {
         let deadline = Instant::now() + bound;
         loop {
             match self.child.try_wait() {
-                Ok(Some(status)) => return status.to_string(),
+                Ok(Some(status)) => {
+                    self.reaped = true;
+                    return status.to_string();
+                }
                 Ok(None) if Instant::now() < deadline => {
                     tokio::time::sleep(Duration::from_millis(10)).await;
                 }
                 Ok(None) => return "still running".into(),
-                Err(e) => return format!("unknown status: {e}"),
+                Err(e) => {
+                    // ECHILD: someone reaped it; its id is not ours to signal.
+                    self.reaped = true;
+                    return format!("unknown status: {e}");
+                }
             }
         }
     }
@@ -202,15 +232,68 @@ impl OwnedChromium {
 
 impl Drop for OwnedChromium {
     /// Dropped without [`OwnedChromium::shut_down`] (a cancelled task, a
-    /// runtime shutting down): kill now, without waiting. The leader stays
-    /// an unreaped zombie, which keeps its group id from being reused
-    /// before the reaper, told by the closing pipe, kills the group again
-    /// and removes what is left of the profile.
+    /// runtime shutting down): kill the group now, while the unreaped
+    /// leader still holds its id, then tell the reaper the browser is
+    /// closed, as its id is about to be free (the reaper then only removes
+    /// what is left of the profile). The leader and the reaper are reaped
+    /// on a thread of their own, as neither may have exited yet and a drop
+    /// must not block; otherwise both would stay zombies for as long as
+    /// dreamscope runs.
     fn drop(&mut self) {
-        if self.profile.is_some() {
-            self.kill_group();
+        if self.profile.is_none() {
+            return;
+        }
+        self.kill_group();
+        let mut pids = Vec::new();
+        if !self.reaped {
+            pids.push(self.group);
+        }
+        if let Some(mut reaper) = self.reaper.take() {
+            reaper.close();
+            if let Ok(pid) = libc::pid_t::try_from(reaper.child.id()) {
+                pids.push(pid);
+            }
+        }
+        reap_in_background(pids);
+    }
+}
+
+/// Waits for each of `pids` (our children, already told or made to end) on
+/// a thread, so that none stays a zombie.
+fn reap_in_background(pids: Vec<libc::pid_t>) {
+    if pids.is_empty() {
+        return;
+    }
+    let spawned = std::thread::Builder::new()
+        .name("chromium-reap".into())
+        .spawn(move || {
+            for pid in pids {
+                // SAFETY: a plain syscall on a child of ours; a null status
+                // pointer is allowed.
+                unsafe {
+                    libc::waitpid(pid, std::ptr::null_mut(), 0);
+                }
+            }
+        });
+    if let Err(e) = spawned {
+        tracing::warn!("cannot reap the dropped browser: {e}");
+    }
+}
+
+/// A Chromium spawned for a launch that was cancelled meanwhile (its start
+/// future dropped): nobody will own it, so it is ended and reaped here. It
+/// is still unreaped, so its group id is still its own.
+fn end_unclaimed(spawned: std::io::Result<Child>) {
+    let Ok(mut child) = spawned else {
+        return;
+    };
+    if let Ok(group) = libc::pid_t::try_from(child.id()) {
+        // SAFETY: a plain syscall; the child leads its own group.
+        unsafe {
+            libc::kill(-group, libc::SIGKILL);
         }
     }
+    let _ = child.wait();
 }
 
 /// Spawns Chromium so that it dies with us: the parent-death signal is set
@@ -274,15 +357,21 @@ fn launcher() -> Option<&'static mpsc::Sender<Job>> {
         .as_ref()
 }
 
+/// Runs `job` on [`launcher`]. Its result goes to `unclaimed` instead when
+/// the caller stopped waiting (its future was dropped) meanwhile, so that a
+/// process it started is not left running with no owner.
 async fn on_launcher<T: Send + 'static>(
     job: impl FnOnce() -> T + Send + 'static,
+    unclaimed: impl FnOnce(T) + Send + 'static,
 ) -> Result<T, &'static str> {
     const NO_THREAD: &str = "cannot start the thread that launches browsers";
     let sender = launcher().ok_or(NO_THREAD)?;
     let (tx, rx) = oneshot::channel();
     sender
         .send(Box::new(move || {
-            let _ = tx.send(job());
+            if let Err(result) = tx.send(job()) {
+                unclaimed(result);
+            }
         }))
         .map_err(|_| NO_THREAD)?;
     rx.await.map_err(|_| NO_THREAD)
@@ -418,6 +507,19 @@ impl Reaper {
         })
     }
 
+    /// Tells the reaper the browser is closed (it only removes what is left
+    /// of the profile then) and closes the pipe; it exits by itself.
+    fn close(&mut self) {
+        // An empty group line first when `watch` never ran (a failed launch).
+        let lines = if self.watching {
+            "closed\n"
+        } else {
+            "\nclosed\n"
+        };
+        self.say(lines);
+        self.stdin = None;
+    }
+
     /// Tells the reaper which process group to kill if we die.
     fn watch(&mut self, group: libc::pid_t) {
         self.say(&format!("{group}\n"));
@@ -436,14 +538,7 @@ impl Reaper {
     /// checks the folder is gone and exits. Reaped here, so a long session
     /// that launches many browsers collects no zombies.
     async fn dismiss(mut self) {
-        // An empty group line first when `watch` never ran (a failed launch).
-        let lines = if self.watching {
-            "closed\n"
-        } else {
-            "\nclosed\n"
-        };
-        self.say(lines);
-        self.stdin = None;
+        self.close();
         let deadline = Instant::now() + Duration::from_secs(2);
         while Instant::now() < deadline {
             if !matches!(self.child.try_wait(), Ok(None)) {
@@ -467,6 +562,87 @@ mod tests {
             Some("ws://127.0.0.1:4567/devtools/browser/ab-cd".into())
         );
         assert_eq!(devtools_address("[0101/ERROR:gpu] failed"), None);
+    }
+
+    /// A stand-in for Chromium: `sh` running `script`, as Chromium is run.
+    fn fake_browser(profiles: &Path, script: &str) -> Launch {
+        Launch {
+            executable: "/bin/sh".into(),
+            // The `--user-data-dir` added after these becomes the script's $0.
+            args: vec!["-c".into(), script.into()],
+            profiles_in: profiles.to_path_buf(),
+            timeout: Duration::from_secs(10),
+        }
+    }
+
+    /// Whether `pid` is still a process, a zombie included.
+    fn exists(pid: u32) -> bool {
+        Path::new(&format!("/proc/{pid}")).exists()
+    }
+
+    #[tokio::test]
+    async fn a_dropped_browser_is_killed_and_reaped_and_its_profile_removed() {
+        let profiles = tempfile::tempdir().expect("a temp dir");
+        let launch = fake_browser(
+            profiles.path(),
+            "echo 'DevTools listening on ws://127.0.0.1:9/devtools/browser/t' >&2; exec sleep 30",
+        );
+        let (owned, ws) = OwnedChromium::start(launch).await.expect("started");
+        assert!(ws.starts_with("ws://127.0.0.1:9/"), "{ws}");
+        let pid = owned.pid();
+        drop(owned);
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while exists(pid) && Instant::now() < deadline {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert!(!exists(pid), "the leader is neither killed nor reaped");
+        while std::fs::read_dir(profiles.path()).is_ok_and(|mut d| d.next().is_some())
+            && Instant::now() < deadline
+        {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert_eq!(
+            std::fs::read_dir(profiles.path()).expect("listed").count(),
+            0,
+            "the profile is removed"
+        );
+    }
+
+    #[tokio::test]
+    async fn a_browser_that_exits_at_launch_says_how_with_its_stderr() {
+        let profiles = tempfile::tempdir().expect("a temp dir");
+        let launch = fake_browser(profiles.path(), "echo 'no display' >&2; exit 3");
+        let Err(error) = OwnedChromium::start(launch).await else {
+            panic!("a launch that exits is an error");
+        };
+        assert!(
+            error.contains("exit status: 3") && error.contains("no display"),
+            "{error}"
+        );
+    }
+
+    #[tokio::test]
+    async fn a_result_nobody_waits_for_any_more_goes_to_unclaimed() {
+        let (release_tx, release_rx) = std::sync::mpsc::channel::<()>();
+        let (unclaimed_tx, unclaimed_rx) = std::sync::mpsc::channel::<u32>();
+        let mut launch = Box::pin(on_launcher(
+            move || {
+                let _ = release_rx.recv_timeout(Duration::from_secs(5));
+                7_u32
+            },
+            move |n| {
+                let _ = unclaimed_tx.send(n);
+            },
+        ));
+        // Polled once, the job is on the launcher; then the caller gives up.
+        assert!(futures::poll!(launch.as_mut()).is_pending());
+        drop(launch);
+        release_tx.send(()).expect("the job waits");
+        assert_eq!(
+            unclaimed_rx.recv_timeout(Duration::from_secs(5)),
+            Ok(7),
+            "the job's result is handed to `unclaimed`"
+        );
     }
 
     #[test]
