@@ -15,6 +15,6 @@ pub use grammar::{LEAD_IN, ParseError, parse_model_output};
 pub use history::{Executed, Target};
 pub use observation::{Element, Observation, Rect, Screenshot, Scroll, Tab};
 pub use plan::{
-    Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState, UnreadableRewards,
-    Verdict, choose,
+    Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState,
+    UnreadableRewards, Verdict, choose,
 };
