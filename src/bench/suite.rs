@@ -279,7 +279,11 @@ fn validate(task: &Task) -> Result<(), String> {
     if !id_ok {
         return Err("the id must be lower-case letters, digits and dashes".to_string());
     }
-    if let Some(reason) = crate::planner::gate::refused_start(&task.start) {
+    // A path opens on the sandbox site's own origin; anything else is judged
+    // as the URL it is, so a refused scheme is named as such.
+    if !task.start.starts_with('/')
+        && let Some(reason) = crate::planner::gate::refused_start(&task.start)
+    {
         return Err(format!("start {:?} is refused: {reason}", task.start));
     }
     if !task.start.starts_with('/') || task.start.starts_with("//") {
