@@ -130,3 +130,34 @@ async fn a_page_that_never_stops_changing_ends_at_the_deadline_within_the_bound(
     browser.close().await.unwrap();
     server.shutdown().await;
 }
+
+#[tokio::test]
+async fn a_frame_dropped_while_it_loads_does_not_hold_the_page() {
+    let (server, browser) = lab().await;
+    let done = click(&browser, "Drop a loading frame").await;
+    assert_eq!(done.settle, Settle::Quiet, "{done:?}");
+    // The frame never reports that it stopped loading; it was removed.
+    let done = click(&browser, "Nothing happens").await;
+    assert_eq!(done.settle, Settle::Quiet, "{done:?}");
+    assert!(done.settle_ms < 1_000, "{} ms", done.settle_ms);
+    browser.close().await.unwrap();
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_frame_that_keeps_loading_is_waited_for_until_it_stalls_and_not_by_later_actions() {
+    let (server, browser) = lab().await;
+    let done = click(&browser, "Open a slow frame").await;
+    assert_eq!(done.settle, Settle::Quiet, "{done:?}");
+    assert!(
+        (1_500..4_500).contains(&done.settle_ms),
+        "the frame the click opened is waited for until it counts as stalled: {} ms",
+        done.settle_ms
+    );
+    // Still loading, but not this action's doing (an ad frame on a real site).
+    let done = click(&browser, "Nothing happens").await;
+    assert_eq!(done.settle, Settle::Quiet, "{done:?}");
+    assert!(done.settle_ms < 1_000, "{} ms", done.settle_ms);
+    browser.close().await.unwrap();
+    server.shutdown().await;
+}

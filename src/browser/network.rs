@@ -1,7 +1,7 @@
 //! What the network of a tab is doing, from the DevTools Network domain, and
 //! the request blocking behind `--local-only`.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -10,8 +10,8 @@ use chromiumoxide::cdp::browser_protocol::network::{
     SetBlockedUrLsParams,
 };
 use chromiumoxide::cdp::browser_protocol::page::{
-    ClientNavigationDisposition, EventFrameRequestedNavigation, EventFrameStartedLoading,
-    EventFrameStoppedLoading,
+    ClientNavigationDisposition, EventFrameDetached, EventFrameRequestedNavigation,
+    EventFrameStartedLoading, EventFrameStoppedLoading,
 };
 use chromiumoxide::error::CdpError;
 use chromiumoxide::page::Page;
@@ -26,8 +26,11 @@ pub struct NetTracker {
 struct NetState {
     /// Request id → when it started.
     inflight: HashMap<String, Instant>,
-    /// Frames that asked to navigate or are loading.
-    loading: HashSet<String>,
+    /// Frames that asked to navigate or are loading → since when.
+    loading: HashMap<String, Instant>,
+    /// The tab's top frame (its id is the target's): its navigation is
+    /// always waited for; a subframe only until it stalls.
+    main_frame: Option<String>,
     last_change: Instant,
 }
 
@@ -35,7 +38,8 @@ impl Default for NetState {
     fn default() -> Self {
         NetState {
             inflight: HashMap::new(),
-            loading: HashSet::new(),
+            loading: HashMap::new(),
+            main_frame: None,
             last_change: Instant::now(),
         }
     }
@@ -80,10 +84,17 @@ impl NetTracker {
     /// are not the action's doing and are not waited for.
     pub fn idle_since(&self, acted: Instant) -> Option<Instant> {
         let s = self.state.lock().unwrap_or_else(|p| p.into_inner());
-        let busy = !s.loading.is_empty()
-            || s.inflight
-                .values()
-                .any(|t| *t >= acted && t.elapsed() < STALLED);
+        // Saved pages and real sites are full of ad and tracker frames that
+        // start loading and never report stopping (blocked hosts, frames torn
+        // down mid-load): like a stalled request, such a frame is not the
+        // action's doing after STALLED, nor one that began before the action.
+        // The top frame's navigation always is.
+        let busy = s.loading.iter().any(|(id, t)| {
+            s.main_frame.as_ref() == Some(id) || (*t >= acted && t.elapsed() < STALLED)
+        }) || s
+            .inflight
+            .values()
+            .any(|t| *t >= acted && t.elapsed() < STALLED);
         (!busy).then_some(s.last_change)
     }
 }
@@ -97,6 +108,12 @@ pub async fn track_network(page: &Page, tracker: Arc<NetTracker>) -> Result<(), 
         .await?;
     let mut started = page.event_listener::<EventFrameStartedLoading>().await?;
     let mut stopped = page.event_listener::<EventFrameStoppedLoading>().await?;
+    let mut detached = page.event_listener::<EventFrameDetached>().await?;
+    let main_frame = page.target_id().inner().clone();
+    tracker.update(|s| {
+        s.main_frame = Some(main_frame);
+        false
+    });
     tokio::spawn(async move {
         loop {
             tokio::select! {
@@ -121,16 +138,21 @@ pub async fn track_network(page: &Page, tracker: Arc<NetTracker>) -> Result<(), 
                 Some(e) = requested.next() => {
                     if e.disposition == ClientNavigationDisposition::CurrentTab {
                         let id = e.frame_id.inner().clone();
-                        tracker.update(|s| { s.loading.insert(id); true });
+                        tracker.update(|s| { s.loading.insert(id, Instant::now()); true });
                     }
                 }
                 Some(e) = started.next() => {
                     let id = e.frame_id.inner().clone();
-                    tracker.update(|s| { s.loading.insert(id); true });
+                    tracker.update(|s| { s.loading.entry(id).or_insert_with(Instant::now); true });
                 }
                 Some(e) = stopped.next() => {
                     let id = e.frame_id.inner().clone();
-                    tracker.update(|s| s.loading.remove(&id));
+                    tracker.update(|s| s.loading.remove(&id).is_some());
+                }
+                // A frame removed while loading never reports stopping.
+                Some(e) = detached.next() => {
+                    let id = e.frame_id.inner().clone();
+                    tracker.update(|s| s.loading.remove(&id).is_some());
                 }
                 else => break,
             }

@@ -4,7 +4,9 @@
 //!   and 1,500 ms; "Fetch later" starts three fetches 150, 500 and 1,500 ms after the click;
 //!   "Keep changing" rewrites a counter every 20 ms, for good; "Nothing happens" has no
 //!   handler. Each answer is inserted into the page when it arrives, so an observation shows
-//!   which ones the settle waited for.
+//!   which ones the settle waited for. "Drop a loading frame" adds a frame whose document is
+//!   held back and removes it 50 ms later; "Open a slow frame" adds one that stays loading for
+//!   [`MAX_DELAY_MS`] (ad and tracker frames do both on real sites).
 //! - `/__lab/answer/{ms}`: a line of text, sent `ms` milliseconds late (at most [`MAX_DELAY_MS`]).
 
 use std::time::Duration;
@@ -46,6 +48,7 @@ async fn answer(Path(ms): Path<u64>) -> impl IntoResponse {
 
 async fn late_page() -> Html<String> {
     let delays = DELAYS_MS.map(|d| d.to_string()).join(", ");
+    let max = MAX_DELAY_MS;
     Html(format!(
         r#"<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>Late answers</title></head>
@@ -55,6 +58,8 @@ async fn late_page() -> Html<String> {
 <button type="button" id="later">Fetch later</button>
 <button type="button" id="restless">Keep changing</button>
 <button type="button" id="nothing">Nothing happens</button>
+<button type="button" id="drop">Drop a loading frame</button>
+<button type="button" id="frame">Open a slow frame</button>
 <p id="counter">0</p>
 <ul id="answers" aria-label="Answers"></ul>
 <script>
@@ -79,6 +84,18 @@ async fn late_page() -> Html<String> {
       setTimeout(function () {{ show("later " + ms + " ms", "/__lab/answer/0"); }}, ms);
     }});
   }});
+  function frame() {{
+    var f = document.createElement("iframe");
+    f.src = "/__lab/answer/{max}";
+    f.title = "Slow frame";
+    document.body.appendChild(f);
+    return f;
+  }}
+  document.getElementById("drop").addEventListener("click", function () {{
+    var f = frame();
+    setTimeout(function () {{ f.remove(); }}, 50);
+  }});
+  document.getElementById("frame").addEventListener("click", function () {{ frame(); }});
   document.getElementById("restless").addEventListener("click", function () {{
     var counter = document.getElementById("counter");
     var n = 0;
