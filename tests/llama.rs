@@ -275,7 +275,12 @@ fn a_text_only_run_on_llama_cpp_answers_every_request_and_replays() {
     for step in steps {
         if let Some(e) = step["error"].as_str() {
             assert!(
-                e.contains("could be read") || e.starts_with("refused"),
+                // A tiny model may name an id the page does not have: the
+                // browser refuses that action, which is behaviour, not a
+                // failed model call.
+                e.contains("could be read")
+                    || e.starts_with("refused")
+                    || e.starts_with("there is no element ["),
                 "step {}: a model call failed: {}",
                 step["step"],
                 context_hint(e)
