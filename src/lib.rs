@@ -11,6 +11,7 @@ pub mod domain;
 pub mod explore;
 pub mod llm;
 pub mod planner;
+pub mod png;
 pub mod sandbox;
 pub mod session;
 pub mod shard;

@@ -8,13 +8,10 @@
 //! moved on by the time the transition is described (the interaction
 //! happened), the bounding box is already recorded for every element, and a
 //! box drawn in the page could be covered by the page's own layers or
-//! shifted by its styles. Chromium's screenshots are 8-bit, non-interlaced
-//! PNGs; decoding and encoding them with flate2 (already a dependency)
-//! keeps image crates out of the build. Anything else is left unmarked.
-
-use std::io::{Read, Write};
+//! shifted by its styles. A picture `crate::png` cannot read is left unmarked.
 
 use crate::domain::{Observation, Rect};
+pub use crate::png::{Pixels, decode, encode};
 
 /// The box's colour: pure red, as the training data's describer saw it.
 pub const RED: [u8; 3] = [255, 0, 0];
@@ -25,30 +22,6 @@ pub const LINE: f64 = 3.0;
 /// Space between the element's edge and the box, in CSS pixels, so the box
 /// does not cover the element's own border or text.
 pub const GAP: f64 = 2.0;
-
-/// Decoded pixels, row-major, 3 (RGB) or 4 (RGBA) bytes each.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Pixels {
-    pub width: usize,
-    pub height: usize,
-    pub channels: usize,
-    pub data: Vec<u8>,
-}
-
-impl Pixels {
-    pub fn rgb(&self, x: usize, y: usize) -> [u8; 3] {
-        let i = (y * self.width + x) * self.channels;
-        [self.data[i], self.data[i + 1], self.data[i + 2]]
-    }
-
-    fn paint(&mut self, x: usize, y: usize, rgb: [u8; 3]) {
-        let i = (y * self.width + x) * self.channels;
-        self.data[i..i + 3].copy_from_slice(&rgb);
-        if self.channels == 4 {
-            self.data[i + 3] = 255;
-        }
-    }
-}
 
 /// The box in image pixels, inclusive edges: left, top, right, bottom.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -70,150 +43,6 @@ impl PixelBox {
             x > self.left + l && x + l < self.right && y > self.top + l && y + l < self.bottom;
         inside_outer && !inside_inner
     }
-}
-
-fn be32(b: &[u8]) -> usize {
-    u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize
-}
-
-/// Full-size pixels of an 8-bit non-interlaced PNG (grey becomes RGB).
-pub fn decode(png: &[u8]) -> Option<Pixels> {
-    const SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
-    let mut rest = png.strip_prefix(SIGNATURE)?;
-    let (mut width, mut height, mut colour) = (0usize, 0usize, None);
-    let mut idat = Vec::new();
-    while rest.len() >= 12 {
-        let len = be32(rest);
-        let kind = &rest[4..8];
-        let data = rest.get(8..8 + len)?;
-        match kind {
-            b"IHDR" if len >= 13 => {
-                width = be32(data);
-                height = be32(&data[4..]);
-                if data[8] != 8 || data[12] != 0 || width == 0 || height == 0 {
-                    return None;
-                }
-                // A screenshot is a few megapixels; refuse absurd sizes.
-                if width.checked_mul(height)? > 64_000_000 {
-                    return None;
-                }
-                colour = Some(data[9]);
-            }
-            b"IDAT" => idat.extend_from_slice(data),
-            b"IEND" => break,
-            _ => {}
-        }
-        rest = rest.get(12 + len..)?;
-    }
-    let colour = colour?;
-    let source: usize = match colour {
-        0 => 1,
-        2 => 3,
-        4 => 2,
-        6 => 4,
-        _ => return None,
-    };
-    let stride = width * source;
-    let mut raw = Vec::with_capacity((stride + 1) * height);
-    flate2::read::ZlibDecoder::new(idat.as_slice())
-        .read_to_end(&mut raw)
-        .ok()?;
-    if raw.len() < (stride + 1) * height {
-        return None;
-    }
-    let mut rows = vec![0u8; stride * height];
-    for y in 0..height {
-        let filter = raw[y * (stride + 1)];
-        let line = &raw[y * (stride + 1) + 1..(y + 1) * (stride + 1)];
-        let (done, current) = rows.split_at_mut(y * stride);
-        let prior = if y > 0 {
-            &done[(y - 1) * stride..]
-        } else {
-            &[][..]
-        };
-        let current = &mut current[..stride];
-        for x in 0..stride {
-            let a = if x >= source { current[x - source] } else { 0 };
-            let b = prior.get(x).copied().unwrap_or(0);
-            let c = if x >= source {
-                prior.get(x - source).copied().unwrap_or(0)
-            } else {
-                0
-            };
-            current[x] = match filter {
-                0 => line[x],
-                1 => line[x].wrapping_add(a),
-                2 => line[x].wrapping_add(b),
-                3 => line[x].wrapping_add(((u16::from(a) + u16::from(b)) / 2) as u8),
-                4 => line[x].wrapping_add(paeth(a, b, c)),
-                _ => return None,
-            };
-        }
-    }
-    let channels = if source.is_multiple_of(2) { 4 } else { 3 };
-    let data = match source {
-        1 => rows.iter().flat_map(|&g| [g, g, g]).collect(),
-        2 => rows
-            .chunks_exact(2)
-            .flat_map(|p| [p[0], p[0], p[0], p[1]])
-            .collect(),
-        _ => rows,
-    };
-    Some(Pixels {
-        width,
-        height,
-        channels,
-        data,
-    })
-}
-
-fn paeth(a: u8, b: u8, c: u8) -> u8 {
-    let p = i16::from(a) + i16::from(b) - i16::from(c);
-    let (pa, pb, pc) = (
-        (p - i16::from(a)).abs(),
-        (p - i16::from(b)).abs(),
-        (p - i16::from(c)).abs(),
-    );
-    if pa <= pb && pa <= pc {
-        a
-    } else if pb <= pc {
-        b
-    } else {
-        c
-    }
-}
-
-/// An RGB or RGBA PNG of `pixels` (rows unfiltered, fast zlib).
-pub fn encode(pixels: &Pixels) -> Vec<u8> {
-    let stride = pixels.width * pixels.channels;
-    let mut raw = Vec::with_capacity((stride + 1) * pixels.height);
-    for row in pixels.data.chunks_exact(stride) {
-        raw.push(0);
-        raw.extend_from_slice(row);
-    }
-    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-    // Writing into a Vec cannot fail.
-    let _ = z.write_all(&raw);
-    let idat = z.finish().unwrap_or_default();
-    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut chunk = |kind: &[u8], data: &[u8]| {
-        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-        out.extend_from_slice(kind);
-        out.extend_from_slice(data);
-        let mut crc = flate2::Crc::new();
-        crc.update(kind);
-        crc.update(data);
-        out.extend_from_slice(&crc.sum().to_be_bytes());
-    };
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&(pixels.width as u32).to_be_bytes());
-    ihdr.extend_from_slice(&(pixels.height as u32).to_be_bytes());
-    let colour = if pixels.channels == 4 { 6 } else { 2 };
-    ihdr.extend_from_slice(&[8, colour, 0, 0, 0]);
-    chunk(b"IHDR", &ihdr);
-    chunk(b"IDAT", &idat);
-    chunk(b"IEND", &[]);
-    out
 }
 
 /// Where the box around `bbox` (CSS pixels of a viewport `viewport_width`
