@@ -14,20 +14,7 @@ use common::{RunProcesses, dreamscope, stderr};
 use dreamscope::browser::profile::{Owner, ProfileDir, folder_prefix};
 
 fn start_run(session_dir: &std::path::Path) -> Child {
-    dreamscope()
-        .args([
-            "run",
-            "--site",
-            "shop",
-            "--offline",
-            "--no-tui",
-            "--autonomy",
-            "auto",
-            "--task",
-            "Find the page of the Voltra Portable Charger",
-            "--session-dir",
-        ])
-        .arg(session_dir)
+    common::offline_shop_run(session_dir)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()

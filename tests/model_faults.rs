@@ -157,14 +157,7 @@ async fn a_world_model_answering_no_choices_is_a_failed_call_with_its_attempts_c
     let server = ScriptedServer::start(
         Script::new()
             .rule(Rule::role("policy").reply_with(|r| {
-                let id = r
-                    .text
-                    .lines()
-                    .find(|l| l.contains("[combobox] [Search products]"))
-                    .and_then(|l| l.strip_prefix('['))
-                    .and_then(|l| l.split(']').next())
-                    .unwrap_or("0")
-                    .to_string();
+                let id = common::id_of_line_with(&r.text, "[combobox] [Search products]");
                 vec![answer(&format!("type [{id}] [socks] [1]")); r.n as usize]
             }))
             .rule(Rule::role("refiner").reply(["0: fine\nSelected actions: 0"]))

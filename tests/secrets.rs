@@ -8,9 +8,9 @@
 
 mod common;
 
-use common::{dreamscope, stderr};
+use common::{dreamscope, files_under, stderr};
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Output;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -124,19 +124,6 @@ fn pressing_policy() -> Rule {
 
 fn with_userinfo(url: &str, user: &str, password: &str) -> String {
     url.replacen("http://", &format!("http://{user}:{password}@"), 1)
-}
-
-fn files_under(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            out.extend(files_under(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
 }
 
 fn count(hay: &[u8], needle: &str) -> usize {

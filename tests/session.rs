@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{dreamscope, stderr};
+use common::{dreamscope, files_under, stderr};
 
 use std::io::{BufRead, BufReader, Write as _};
 use std::path::{Path, PathBuf};
@@ -294,20 +294,7 @@ fn kill_9_mid_run_leaves_a_readable_session() {
     let tmp = tempfile::tempdir().unwrap();
     for (k, delay_ms) in [(0, 0u64), (1, 150)].into_iter() {
         let dir = tmp.path().join(format!("k{k}"));
-        let mut child = dreamscope()
-            .args([
-                "run",
-                "--site",
-                "shop",
-                "--offline",
-                "--no-tui",
-                "--autonomy",
-                "auto",
-                "--task",
-                "Find the page of the Voltra Portable Charger",
-                "--session-dir",
-            ])
-            .arg(&dir)
+        let mut child = common::offline_shop_run(&dir)
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
@@ -362,19 +349,6 @@ fn answer(action: &str) -> String {
     format!("I will sign in. In summary, the next action I will perform is ```{action}```")
 }
 
-fn files_under(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            out.extend(files_under(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
-}
-
 const PASSWORD: &str = "s3cr3t-Pw9";
 const KEY: &str = "sk-test-abcdefghijklmnopqrstuvwxyz0123";
 
@@ -388,14 +362,7 @@ async fn a_typed_password_never_reaches_the_session() {
         Script::new()
             .rule(Rule::role("policy").reply_with(|r| {
                 // The id of the password field, from the element list.
-                let id = r
-                    .text
-                    .lines()
-                    .find(|l| l.contains("type: password"))
-                    .and_then(|l| l.strip_prefix('['))
-                    .and_then(|l| l.split(']').next())
-                    .unwrap_or("0")
-                    .to_string();
+                let id = common::id_of_line_with(&r.text, "type: password");
                 vec![answer(&format!("type [{id}] [{PASSWORD}] [0]")); r.n as usize]
             }))
             .rule(Rule::role("refiner").reply(["0: fine\nSelected actions: 0"]))

@@ -422,3 +422,49 @@ pub fn dreamscope() -> std::process::Command {
 pub fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
+
+/// Every file below `dir`, depth first.
+pub fn files_under(dir: &std::path::Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(files_under(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// The id of the first element line of a prompt that contains `needle`
+/// (`[12] [combobox] [Search products]` gives "12"), "0" when none does.
+pub fn id_of_line_with(prompt: &str, needle: &str) -> String {
+    prompt
+        .lines()
+        .find(|l| l.contains(needle))
+        .and_then(|l| l.strip_prefix('['))
+        .and_then(|l| l.split(']').next())
+        .unwrap_or("0")
+        .to_string()
+}
+
+/// `dreamscope run` of the demo's task on the sandbox shop with the offline
+/// models, no inspector and no approvals, recording into `session_dir`.
+pub fn offline_shop_run(session_dir: &std::path::Path) -> std::process::Command {
+    let mut cmd = dreamscope();
+    cmd.args([
+        "run",
+        "--site",
+        "shop",
+        "--offline",
+        "--no-tui",
+        "--autonomy",
+        "auto",
+        "--task",
+        "Find the page of the Voltra Portable Charger",
+        "--session-dir",
+    ])
+    .arg(session_dir);
+    cmd
+}
