@@ -9,13 +9,16 @@ pub mod bench;
 pub mod browser;
 pub mod domain;
 pub mod explore;
+pub mod fnv;
 pub mod judge;
 pub mod llm;
+pub mod lock;
 pub mod planner;
 pub mod png;
 pub mod sandbox;
 pub mod session;
 pub mod shard;
+pub mod splitmix;
 pub mod tui;
 
 /// Chooses rustls' ring backend for every HTTPS client in the process.

@@ -15,6 +15,8 @@ use std::future::Future;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::lock::lock;
+
 use chromiumoxide::cdp::browser_protocol::page::{
     DialogType, EventJavascriptDialogClosed, EventJavascriptDialogOpening,
     HandleJavaScriptDialogParams,
@@ -93,7 +95,7 @@ impl DialogWatch {
     fn remembered(&self) -> std::sync::MutexGuard<'_, Remembered> {
         // A poisoned lock means a panic elsewhere mid-update; the notes and
         // the opener are still what they were.
-        self.inner.lock().unwrap_or_else(|p| p.into_inner())
+        lock(&self.inner)
     }
 
     /// The open dialog, with the action that opened it when known.

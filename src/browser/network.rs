@@ -5,6 +5,8 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::lock::lock;
+
 use chromiumoxide::cdp::browser_protocol::network::{
     BlockPattern, EventLoadingFailed, EventLoadingFinished, EventRequestWillBeSent, ResourceType,
     SetBlockedUrLsParams,
@@ -71,7 +73,7 @@ impl NetTracker {
     fn update(&self, f: impl FnOnce(&mut NetState) -> bool) {
         // A poisoned lock only means another updater panicked mid-insert;
         // the state is still usable for a heuristic.
-        let mut s = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        let mut s = lock(&self.state);
         if f(&mut s) {
             s.last_change = Instant::now();
         }
@@ -83,7 +85,7 @@ impl NetTracker {
     /// ones). Requests the page had already begun (a prefetch, a long poll)
     /// are not the action's doing and are not waited for.
     pub fn idle_since(&self, acted: Instant) -> Option<Instant> {
-        let s = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        let s = lock(&self.state);
         // Saved pages and real sites are full of ad and tracker frames that
         // start loading and never report stopping (blocked hosts, frames torn
         // down mid-load): like a stalled request, such a frame is not the

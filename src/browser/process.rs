@@ -25,6 +25,8 @@ use std::sync::mpsc;
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
+use crate::lock::lock;
+
 use tokio::sync::oneshot;
 
 use super::profile::ProfileDir;
@@ -385,7 +387,7 @@ impl Tail {
     const KEEP: usize = 2000;
 
     fn push(&self, line: &str) {
-        let mut text = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let mut text = lock(&self.0);
         text.push_str(line);
         text.push('\n');
         if text.len() > 2 * Self::KEEP {
@@ -399,7 +401,7 @@ impl Tail {
 
     /// The last 400 characters, on one line.
     fn text(&self) -> String {
-        let text = self.0.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        let text = lock(&self.0).clone();
         let text = text.trim().replace('\n', " | ");
         let count = text.chars().count();
         let start = text

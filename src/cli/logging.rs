@@ -3,7 +3,9 @@
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex};
+
+use dreamscope::lock::lock;
 
 use tracing_subscriber::EnvFilter;
 use tracing_subscriber::fmt::MakeWriter;
@@ -57,7 +59,7 @@ impl Drop for MaskedEvent {
         self.masker.learn(&text);
         let masked = self.masker.scrub(&text);
         // A poisoned lock only means another writer panicked mid-line.
-        let mut file = self.file.lock().unwrap_or_else(PoisonError::into_inner);
+        let mut file = lock(&self.file);
         let _ = file.write_all(masked.as_bytes());
     }
 }

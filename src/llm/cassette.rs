@@ -53,6 +53,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard, Weak};
 use std::time::Duration;
 
+use crate::lock::lock;
+
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -289,7 +291,7 @@ impl CassetteFile {
     fn lock(&self) -> MutexGuard<'_, FileState> {
         // A panic while holding the lock leaves the maps consistent (each
         // update is a single insert or push), so a poisoned lock is usable.
-        self.state.lock().unwrap_or_else(|p| p.into_inner())
+        lock(&self.state)
     }
 
     /// The next recorded answer for `hash` in this run, if there is one.
@@ -404,7 +406,7 @@ const RECENT_IMAGES: usize = 16;
 
 impl ImageDigests {
     fn digest(&self, png: &Png) -> String {
-        let mut recent = self.recent.lock().unwrap_or_else(|p| p.into_inner());
+        let mut recent = lock(&self.recent);
         // A live Weak pointing at the same allocation is the same bytes (PNGs
         // are never mutated behind their Arc).
         if let Some((_, d)) = recent

@@ -6,6 +6,8 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
+use crate::lock::lock;
+
 use tokio::sync::Semaphore;
 
 /// Requests in flight per provider unless the configuration says otherwise.
@@ -43,10 +45,7 @@ impl ProviderLimits {
             .unwrap_or(DEFAULT_CONCURRENCY)
             .clamp(1, Semaphore::MAX_PERMITS);
         // A poisoned lock only means another thread panicked while inserting; the map is intact.
-        let mut map = self
-            .by_endpoint
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        let mut map = lock(&self.by_endpoint);
         let (semaphore, permits) = map
             .entry(key)
             .or_insert_with(|| (Arc::new(Semaphore::new(wanted)), wanted));

@@ -34,6 +34,8 @@ use std::sync::atomic::{AtomicU32, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use crate::lock::lock;
+
 use axum::Router;
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::{HeaderMap, StatusCode, header};
@@ -285,7 +287,7 @@ impl Drop for InFlight<'_> {
 impl Shared {
     fn lock_log(&self) -> std::sync::MutexGuard<'_, Vec<ScriptedRequest>> {
         // A poisoned lock means a reply closure panicked; the log itself is intact.
-        self.log.lock().unwrap_or_else(|p| p.into_inner())
+        lock(&self.log)
     }
 
     fn pick(&self, req: &ScriptedRequest) -> Option<usize> {

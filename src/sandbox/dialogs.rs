@@ -17,6 +17,8 @@
 
 use std::sync::{Arc, Mutex};
 
+use crate::lock::lock;
+
 use axum::Router;
 use axum::extract::State;
 use axum::http::StatusCode;
@@ -56,11 +58,11 @@ impl Default for LabState {
 
 impl DialogLab {
     fn update(&self, f: impl FnOnce(&mut LabState)) {
-        f(&mut self.state.lock().unwrap_or_else(|p| p.into_inner()));
+        f(&mut lock(&self.state));
     }
 
     pub fn snapshot(&self) -> serde_json::Value {
-        let state = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        let state = lock(&self.state);
         serde_json::to_value(&*state).unwrap_or_default()
     }
 

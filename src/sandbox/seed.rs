@@ -3,6 +3,8 @@
 //! Everything a site shows derives from one `u64` seed through [`Rng`], so the same seed gives
 //! byte-identical pages on every run and every machine (no `HashMap` order, no clock).
 
+use crate::splitmix::{SplitMix64, mix};
+
 /// The seed every site uses unless a caller asks for another one.
 pub const DEFAULT_SEED: u64 = 0x00d1_ea5c_09e5_eed5;
 
@@ -15,11 +17,11 @@ pub const TODAY: Date = Date {
 
 /// splitmix64: tiny, fast, and good enough to make varied but reproducible test data.
 #[derive(Debug, Clone)]
-pub struct Rng(u64);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     pub fn new(seed: u64) -> Rng {
-        Rng(seed)
+        Rng(SplitMix64::new(seed))
     }
 
     /// A generator for one named stream, so adding items to one site does not shift another.
@@ -28,12 +30,11 @@ impl Rng {
         for b in name.bytes() {
             h = mix(h ^ u64::from(b));
         }
-        Rng(h)
+        Rng::new(h)
     }
 
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        mix(self.0)
+        self.0.next_u64()
     }
 
     /// A number in `0..n` (`n` > 0; returns 0 for `n == 0` rather than dividing by zero).
@@ -67,12 +68,6 @@ impl Rng {
         chosen.sort_unstable();
         chosen.into_iter().map(|i| items[i].clone()).collect()
     }
-}
-
-fn mix(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// A calendar date, enough for "posted on" lines.
@@ -189,6 +184,14 @@ mod tests {
             .scan(Rng::new(8), |r, _| Some(r.next_u64()))
             .collect();
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn a_named_stream_draws_what_it_always_drew() {
+        // Every seeded page derives from these: a change would change them all.
+        let mut shop = Rng::stream(DEFAULT_SEED, "shop");
+        assert_eq!(shop.next_u64(), 0x2cfe_815b_3a01_9549);
+        assert_eq!(shop.next_u64(), 0x3d71_18f6_a0ce_8031);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, FromRequest, FromRequestParts, Request, State};
@@ -16,15 +16,10 @@ use axum::routing::{get, post};
 use axum::{Json, Router};
 
 use super::layout::{Esc, encode, html};
+use crate::lock::lock;
 
 /// Largest request body a site accepts; a bigger form is answered with 413.
 pub const BODY_LIMIT: usize = 64 * 1024;
-
-/// Lock a mutex, recovering the data if a previous holder panicked: a sandbox page must keep
-/// answering, and every mutation here leaves the state consistent between statements.
-pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-}
 
 /// Why a request did not get its normal page.
 #[derive(Debug)]

@@ -18,12 +18,13 @@
 //! passwords to the agent some other way.
 
 use std::collections::{BTreeMap, HashSet};
-use std::sync::{Arc, PoisonError, RwLock, RwLockReadGuard, RwLockWriteGuard};
+use std::sync::{Arc, RwLock, RwLockReadGuard, RwLockWriteGuard};
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
+use crate::lock;
 use crate::planner::PlanEvent;
 
 /// What a masked secret reads as; the action grammar reads a masked key
@@ -147,19 +148,19 @@ impl Masker {
     // A writer that panicked left the sets whole (every update is one
     // insert or replace), so a poisoned lock is still safe to use.
     fn read(&self) -> RwLockReadGuard<'_, Known> {
-        self.known.read().unwrap_or_else(PoisonError::into_inner)
+        lock::read(&self.known)
     }
 
     fn write(&self) -> RwLockWriteGuard<'_, Known> {
-        self.known.write().unwrap_or_else(PoisonError::into_inner)
+        lock::write(&self.known)
     }
 
     fn pages(&self) -> RwLockReadGuard<'_, Pages> {
-        self.pages.read().unwrap_or_else(PoisonError::into_inner)
+        lock::read(&self.pages)
     }
 
     fn pages_mut(&self) -> RwLockWriteGuard<'_, Pages> {
-        self.pages.write().unwrap_or_else(PoisonError::into_inner)
+        lock::write(&self.pages)
     }
 
     /// A masker for one more run beside others: the same secrets (learned by

@@ -10,6 +10,8 @@ use std::io::Write;
 use base64::Engine as _;
 use ratatui::layout::Rect;
 
+use crate::fnv::fnv1a;
+
 /// How the screenshot pane is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Protocol {
@@ -197,11 +199,7 @@ impl ImageLayer {
 /// A cheap identity for a screenshot (FNV-1a over a sample of its bytes):
 /// a new page's PNG differs long before its end.
 fn fingerprint(png: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in png.iter().step_by((png.len() / 4096).max(1)) {
-        h = (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    fnv1a(png.iter().step_by((png.len() / 4096).max(1)).copied())
 }
 
 #[cfg(test)]

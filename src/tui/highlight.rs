@@ -4,7 +4,6 @@
 
 use std::cell::RefCell;
 use std::collections::HashMap;
-use std::hash::{Hash, Hasher};
 use std::rc::Rc;
 
 use ratatui::style::{Color, Modifier, Style};
@@ -12,6 +11,8 @@ use ratatui::text::{Line, Span};
 use syntect::easy::HighlightLines;
 use syntect::highlighting::{FontStyle, Theme as SyntaxTheme, ThemeSet};
 use syntect::parsing::SyntaxSet;
+
+use crate::fnv::fnv1a;
 
 pub struct Highlighter {
     syntaxes: SyntaxSet,
@@ -41,9 +42,7 @@ impl Highlighter {
     }
 
     pub fn lines(&self, text: &str) -> Rc<Vec<Line<'static>>> {
-        let mut hasher = std::collections::hash_map::DefaultHasher::new();
-        text.hash(&mut hasher);
-        let key = hasher.finish();
+        let key = fnv1a(text.bytes());
         if let Some(lines) = self.cache.borrow().get(&key) {
             return lines.clone();
         }

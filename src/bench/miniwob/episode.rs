@@ -10,14 +10,10 @@ use std::time::Duration;
 use async_trait::async_trait;
 use serde::Deserialize;
 
+use crate::lock::lock;
 use crate::planner::watch::EpisodeWatch;
 
 const SCRIPT: &str = include_str!("episode.js");
-
-/// A poisoned lock only means a handler panicked mid-request; each report is filed whole.
-pub(super) fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// The seed of episode `episode` (1-based) of a run whose first seed is `first`: one seed
 /// per episode, the same for every task, so `--seed` and `--episodes` repeat a run.

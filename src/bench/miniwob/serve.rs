@@ -21,7 +21,8 @@ use tokio::net::TcpListener;
 use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
 
-use super::episode::{Episode, EpisodeLog, lock};
+use super::episode::{Episode, EpisodeLog};
+use crate::lock::lock;
 
 /// Where pages report, below the server's origin; no MiniWoB++ file lives there.
 pub const REPORT_PREFIX: &str = "/__dreamscope/episode";

@@ -18,8 +18,9 @@ use super::layout::{PER_PAGE, Pager, Shell, shell};
 use super::seed::{TODAY, USER_NAMES};
 use super::suggest::{self, Suggestion};
 use super::web::{
-    self, Core, Fail, Fields, FormFields, QueryFields, Reply, SiteApp, Visitor, lock, see_other,
+    self, Core, Fail, Fields, FormFields, QueryFields, Reply, SiteApp, Visitor, see_other,
 };
+use crate::lock::lock;
 use data::{CATEGORIES, CONDITIONS, LOCATIONS, Listing};
 
 pub(super) const NAME: &str = "Swapboard";

@@ -18,8 +18,9 @@ use super::layout::{PER_PAGE, Pager, Shell, shell};
 use super::seed::{TODAY, USER_NAMES};
 use super::suggest::{self, Suggestion};
 use super::web::{
-    self, Core, Fail, FormFields, QueryFields, Reply, SiteApp, Visitor, lock, safe_next, see_other,
+    self, Core, Fail, FormFields, QueryFields, Reply, SiteApp, Visitor, safe_next, see_other,
 };
+use crate::lock::lock;
 use data::{Comment, Post, SUBFORUMS};
 
 pub(super) const NAME: &str = "Threadline";

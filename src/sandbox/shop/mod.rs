@@ -18,8 +18,9 @@ use super::layout::{PER_PAGE, Pager, Shell, shell};
 use super::seed::{Date, TODAY, USER_NAMES};
 use super::suggest::{self, Suggestion};
 use super::web::{
-    self, Core, Fail, FormFields, QueryFields, Reply, SiteApp, Visitor, lock, see_other, set_cookie,
+    self, Core, Fail, FormFields, QueryFields, Reply, SiteApp, Visitor, see_other, set_cookie,
 };
+use crate::lock::lock;
 use catalog::{CATEGORIES, Catalog, Product};
 
 pub(super) const NAME: &str = "Marketly";
