@@ -13,7 +13,7 @@ use dreamscope::explore::describe::{Describer, ModelDescriber, ObservedDescriber
 use dreamscope::explore::query::{ModelQueries, PageWords, QueryWriter};
 use dreamscope::explore::seeds::{Seed, parse_seeds, shard_seeds};
 use dreamscope::explore::store::{Manifest, Store};
-use dreamscope::explore::summary::Summary;
+use dreamscope::explore::summary::{Summary, counts};
 use dreamscope::explore::walk::ActionMix;
 use dreamscope::explore::{ExploreError, ExploreEvent, ExploreSettings, Explorer, Run};
 use dreamscope::llm::config::RoleName;
@@ -316,11 +316,7 @@ fn on_event(event: ExploreEvent) {
             instances_total,
             end,
         } => {
-            let dropped: Vec<String> = end
-                .dropped
-                .iter()
-                .map(|(k, v)| format!("{k} {v}"))
-                .collect();
+            let dropped = counts(&end.dropped, "");
             let line = format!(
                 "[walk {done}/{total}] seed {} walk {}: {}, {} instances{}{}",
                 end.seed,
@@ -334,7 +330,7 @@ fn on_event(event: ExploreEvent) {
                 if dropped.is_empty() {
                     String::new()
                 } else {
-                    format!("; dropped {}", dropped.join(", "))
+                    format!("; dropped {dropped}")
                 }
             );
             // The bar counts instances throughout; the line counts walks.

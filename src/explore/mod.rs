@@ -9,6 +9,7 @@
 pub mod blocked;
 pub mod describe;
 pub mod mark;
+pub mod outcome;
 pub mod phrasing;
 pub mod query;
 pub mod seeds;
@@ -23,9 +24,12 @@ use std::sync::{Mutex, MutexGuard};
 use crate::browser::{Browser, BrowserError, ObserveOptions};
 use crate::domain::diff::diff;
 use crate::domain::{Action, Observation};
+use crate::lock::lock;
 use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::splitmix;
 
 use describe::{DescribeError, Describer, Transition};
+use outcome::{DropReason, WalkEnding};
 use query::QueryWriter;
 use seeds::Seed;
 use store::{Progress, Record, Resume, Side, Store, StoreError, WalkEnd, site_of};
@@ -103,19 +107,6 @@ pub fn instance_id(seed: usize, walk: usize, step: usize) -> String {
     format!("s{seed:04}-w{walk:03}-{step:03}")
 }
 
-/// One 64-bit value from several (splitmix64), so every step of every walk
-/// draws from its own repeatable stream.
-fn mix_seed(parts: &[u64]) -> u64 {
-    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-    for p in parts {
-        x ^= p.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        x ^= x >> 31;
-    }
-    x
-}
-
 /// `url`'s path and query on `seed`'s origin: a resumed walk goes on where
 /// it was even when the site now listens elsewhere (a sandbox's new port).
 fn rebase(url: &str, seed: &str) -> String {
@@ -160,8 +151,8 @@ struct WalkRun<'s> {
 }
 
 impl WalkRun<'_> {
-    fn drop_one(&mut self, why: &str) {
-        *self.end.dropped.entry(why.to_string()).or_default() += 1;
+    fn drop_one(&mut self, why: DropReason) {
+        *self.end.dropped.entry(why).or_default() += 1;
     }
 }
 
@@ -177,11 +168,6 @@ pub struct Run {
     walks_done: AtomicUsize,
     walks_total: usize,
     describer_failures: AtomicU32,
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    // A poisoned lock only means a worker panicked; the data is whole.
-    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 impl Run {
@@ -338,7 +324,7 @@ impl Explorer<'_> {
             ..WalkEnd::default()
         };
         if progress.instances >= settings.steps {
-            end.end = "done".into();
+            end.end = WalkEnding::Done;
             return Ok(end);
         }
         let start = match &progress.last_url {
@@ -346,7 +332,7 @@ impl Explorer<'_> {
             None => seed.url.clone(),
         };
         let Some(before) = self.open(&start).await? else {
-            end.end = "failed".into();
+            end.end = WalkEnding::Failed;
             end.reason = Some(format!("{start} could not be opened"));
             return Ok(end);
         };
@@ -362,7 +348,7 @@ impl Explorer<'_> {
             memory: WalkMemory::default(),
         };
         if let Some(why) = blocked::blocked(&run.before) {
-            run.end.end = "blocked".into();
+            run.end.end = WalkEnding::Blocked;
             run.end.reason = Some(why);
             return Ok(run.end);
         }
@@ -374,7 +360,7 @@ impl Explorer<'_> {
         let mut tries = 0;
         while run.step < settings.steps {
             if attempts >= budget {
-                run.end.end = "attempts".into();
+                run.end.end = WalkEnding::Attempts;
                 run.end.reason = Some(format!(
                     "{attempts} interactions gave {} instances",
                     run.step
@@ -384,7 +370,7 @@ impl Explorer<'_> {
             // Workers check and count apart: at most one instance per
             // worker over the budget.
             if shared.instances_on(&run.host) >= settings.max_per_site {
-                run.end.end = "site_budget".into();
+                run.end.end = WalkEnding::SiteBudget;
                 break;
             }
             tries += 1;
@@ -406,12 +392,9 @@ impl Explorer<'_> {
                     action,
                 });
             }
-            if matches!(run.end.end.as_str(), "blocked" | "failed") {
+            if matches!(run.end.end, WalkEnding::Blocked | WalkEnding::Failed) {
                 break;
             }
-        }
-        if run.end.end.is_empty() {
-            run.end.end = "done".into();
         }
         run.end.instances = run.step;
         Ok(run.end)
@@ -425,7 +408,8 @@ impl Explorer<'_> {
         shared: &Run,
     ) -> Result<Option<(String, String)>, ExploreError> {
         let settings = self.settings;
-        let mut rng = fastrand::Rng::with_seed(mix_seed(&[
+        // Every step of every walk draws from its own repeatable stream.
+        let mut rng = fastrand::Rng::with_seed(splitmix::combine(&[
             settings.rng_seed,
             run.seed.index as u64,
             run.walk as u64,
@@ -451,7 +435,7 @@ impl Explorer<'_> {
                 return Ok(None);
             }
             // A dead end: nothing here is safe to touch. Back to the seed.
-            run.drop_one("no_safe_control");
+            run.drop_one(DropReason::NoSafeControl);
             let seed = run.seed;
             self.restart(run, &seed.url).await?;
             return Ok(None);
@@ -492,14 +476,14 @@ impl Explorer<'_> {
                 return Err(ExploreError::BrowserLost);
             }
             tracing::info!("explore: `{action}` failed: {e}");
-            run.drop_one("failed");
+            run.drop_one(DropReason::Failed);
             self.reobserve(run).await?;
             return Ok(None);
         }
         let after = match self.observe_dismissing().await {
             // What follows a dismissed dialog is not what the action did.
             Ok((obs, dismissed)) if dismissed > 0 => {
-                run.drop_one("dialog");
+                run.drop_one(DropReason::Dialog);
                 run.before = obs;
                 run.before_image = None;
                 return Ok(None);
@@ -508,20 +492,20 @@ impl Explorer<'_> {
             Err(e) if lost(&e) => return Err(ExploreError::BrowserLost),
             Err(e) => {
                 tracing::info!("explore: observing after `{action}`: {e}");
-                run.drop_one("failed");
+                run.drop_one(DropReason::Failed);
                 let url = run.before.url.clone();
                 self.restart(run, &url).await?;
                 return Ok(None);
             }
         };
         if let Some(why) = blocked::blocked(&after) {
-            run.drop_one("blocked");
-            run.end.end = "blocked".into();
+            run.drop_one(DropReason::Blocked);
+            run.end.end = WalkEnding::Blocked;
             run.end.reason = Some(why);
             return Ok(None);
         }
         if !on_site(&after.url, &run.host) {
-            run.drop_one("off_site");
+            run.drop_one(DropReason::OffSite);
             let url = run.before.url.clone();
             self.restart(run, &url).await?;
             return Ok(None);
@@ -531,7 +515,7 @@ impl Explorer<'_> {
         let same_picture =
             !self.describer.sees_pixels() || run.before.screenshot == after.screenshot;
         if change.is_empty() && same_picture {
-            run.drop_one("no_change");
+            run.drop_one(DropReason::NoChange);
             // The picture on disk is still the page's when no pixel moved.
             if run.before.screenshot != after.screenshot {
                 run.before_image = None;
@@ -561,7 +545,7 @@ impl Explorer<'_> {
                     });
                 }
                 tracing::warn!("explore: describing `{action}`: {e}");
-                run.drop_one("describer_failed");
+                run.drop_one(DropReason::DescriberFailed);
                 run.before = after;
                 run.before_image = None;
                 return Ok(None);
@@ -666,7 +650,7 @@ impl Explorer<'_> {
                 run.memory.visited.clear();
             }
             None => {
-                run.end.end = "failed".into();
+                run.end.end = WalkEnding::Failed;
                 run.end.reason = Some(format!("{} could not be opened again", run.seed.url));
             }
         }
@@ -702,13 +686,6 @@ mod tests {
             "http://127.0.0.1:5000/p/12?x=1"
         );
         assert_eq!(rebase("nonsense", "http://h.example/"), "http://h.example/");
-    }
-
-    #[test]
-    fn steps_draw_from_distinct_repeatable_streams() {
-        assert_eq!(mix_seed(&[0, 1, 2]), mix_seed(&[0, 1, 2]));
-        assert_ne!(mix_seed(&[0, 1, 2]), mix_seed(&[0, 2, 1]));
-        assert_ne!(mix_seed(&[0]), mix_seed(&[0, 0]));
     }
 
     #[test]

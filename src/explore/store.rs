@@ -25,6 +25,7 @@ use base64::Engine as _;
 use serde::{Deserialize, Serialize};
 
 use super::describe::Description;
+use super::outcome::{DropReason, WalkEnding};
 use super::seeds::Seed;
 use super::walk::{ActionMix, Interaction};
 use crate::domain::Element;
@@ -120,13 +121,11 @@ pub struct WalkEnd {
     pub walk: usize,
     /// Transitions kept over all of the walk's runs.
     pub instances: usize,
-    /// `done`, `attempts` (too many interactions dropped), `blocked`,
-    /// `site_budget` or `failed`.
-    pub end: String,
+    pub end: WalkEnding,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     /// Interactions tried and dropped, by why (in this run of the walk).
-    pub dropped: BTreeMap<String, u64>,
+    pub dropped: BTreeMap<DropReason, u64>,
     /// Scrolls to reach what is below the fold (not instances).
     #[serde(default)]
     pub scrolls: u64,
@@ -631,6 +630,34 @@ mod tests {
         // A lock of a process that is gone is taken over.
         std::fs::write(tmp.path().join(".lock"), "4000000000").unwrap();
         assert!(Store::open(tmp.path(), &manifest()).is_ok());
+    }
+
+    #[test]
+    fn walk_lines_keep_their_names_and_unknown_ones_still_resume() {
+        let tmp = tempfile::tempdir().unwrap();
+        drop(Store::open(tmp.path(), &manifest()).unwrap());
+        let llm = serde_json::to_string(&LlmTotals::default()).unwrap();
+        // As this version writes them, and one from a version with other names.
+        let known = format!(
+            r#"{{"seed":0,"walk":0,"instances":2,"end":"site_budget","dropped":{{"no_change":3,"off_site":1}},"scrolls":1,"llm":{llm}}}"#
+        );
+        let unknown = format!(
+            r#"{{"seed":0,"walk":1,"instances":0,"end":"out_of_time","dropped":{{"too_slow":2}},"llm":{llm}}}"#
+        );
+        std::fs::write(
+            tmp.path().join("walks.jsonl"),
+            format!("{known}\n{unknown}\n"),
+        )
+        .unwrap();
+        let (_, resume) = Store::open(tmp.path(), &manifest()).unwrap();
+        assert!(resume.ended.contains(&(0, 0)) && resume.ended.contains(&(0, 1)));
+        let mut ends = Vec::new();
+        read_walk_ends(tmp.path(), |w| ends.push(w)).unwrap();
+        assert_eq!(ends[0].end, WalkEnding::SiteBudget);
+        assert_eq!(ends[0].dropped[&DropReason::NoChange], 3);
+        assert_eq!(serde_json::to_string(&ends[0]).unwrap(), known);
+        assert_eq!(ends[1].end, WalkEnding::Other("out_of_time".into()));
+        assert_eq!(ends[1].dropped[&DropReason::Other("too_slow".into())], 2);
     }
 
     #[test]

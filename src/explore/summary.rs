@@ -8,6 +8,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::outcome::{DropReason, WalkEnding};
 use super::store::{RecordHead, StoreError, read_walk_ends, site_of};
 use super::walk::Interaction;
 use crate::planner::report::LlmTotals;
@@ -29,9 +30,8 @@ pub struct Summary {
     pub by_site: BTreeMap<String, u64>,
     /// `model` or `observed`.
     pub described_by: BTreeMap<String, u64>,
-    /// How walks ended: `done`, `blocked`, `attempts`, `site_budget`, `failed`.
-    pub walk_ends: BTreeMap<String, u64>,
-    pub dropped: BTreeMap<String, u64>,
+    pub walk_ends: BTreeMap<WalkEnding, u64>,
+    pub dropped: BTreeMap<DropReason, u64>,
     /// Scrolls between interactions (not instances).
     pub scrolls: u64,
     pub llm: LlmTotals,
@@ -93,7 +93,7 @@ impl Summary {
         out.push('\n');
         out.push_str("by position in the walk (step: total = click/hover/type/select):\n");
         for p in &self.positions {
-            let counts: Vec<String> = Interaction::ALL
+            let by_interaction: Vec<String> = Interaction::ALL
                 .iter()
                 .map(|i| p.by_interaction.get(i).copied().unwrap_or(0).to_string())
                 .collect();
@@ -102,23 +102,13 @@ impl Summary {
                 "  {:>3}: {:>5} = {}",
                 p.step + 1,
                 p.total,
-                counts.join("/")
+                by_interaction.join("/")
             );
         }
-        let list = |m: &BTreeMap<String, u64>| {
-            if m.is_empty() {
-                "none".to_string()
-            } else {
-                m.iter()
-                    .map(|(k, v)| format!("{k} {v}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            }
-        };
-        let _ = writeln!(out, "by site: {}", list(&self.by_site));
-        let _ = writeln!(out, "described by: {}", list(&self.described_by));
-        let _ = writeln!(out, "walks ended: {}", list(&self.walk_ends));
-        let _ = writeln!(out, "dropped: {}", list(&self.dropped));
+        let _ = writeln!(out, "by site: {}", counts(&self.by_site, "none"));
+        let _ = writeln!(out, "described by: {}", counts(&self.described_by, "none"));
+        let _ = writeln!(out, "walks ended: {}", counts(&self.walk_ends, "none"));
+        let _ = writeln!(out, "dropped: {}", counts(&self.dropped, "none"));
         let _ = writeln!(out, "scrolls between interactions: {}", self.scrolls);
         if self.llm.requests > 0 {
             let _ = writeln!(
@@ -137,4 +127,16 @@ impl Summary {
         }
         out
     }
+}
+
+/// Named counts as one line (`no_change 3, off_site 1`), or `empty` when
+/// there are none: for the summary's table and a walk's progress line.
+pub fn counts<K: std::fmt::Display>(m: &BTreeMap<K, u64>, empty: &str) -> String {
+    if m.is_empty() {
+        return empty.to_string();
+    }
+    m.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
