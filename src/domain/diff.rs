@@ -156,12 +156,7 @@ mod tests {
     use crate::domain::ElementId;
 
     fn el(id: u32, role: &str, name: &str) -> Element {
-        Element {
-            id: Some(ElementId(id)),
-            role: role.into(),
-            name: name.into(),
-            ..Element::default()
-        }
+        Element::control(id, role, name)
     }
 
     fn obs(url: &str, elements: Vec<Element>) -> Observation {

@@ -72,6 +72,18 @@ pub struct Element {
 }
 
 impl Element {
+    /// An interactive element with only an id, a role and a name: what unit
+    /// tests build their pages from.
+    #[cfg(test)]
+    pub fn control(id: u32, role: &str, name: &str) -> Element {
+        Element {
+            id: Some(ElementId(id)),
+            role: role.into(),
+            name: name.into(),
+            ..Element::default()
+        }
+    }
+
     pub fn is_interactive(&self) -> bool {
         self.id.is_some()
     }

@@ -383,12 +383,7 @@ mod tests {
     use crate::planner::gate::Autonomy;
 
     fn el(id: u32, role: &str, name: &str) -> Element {
-        Element {
-            id: Some(ElementId(id)),
-            role: role.into(),
-            name: name.into(),
-            ..Element::default()
-        }
+        Element::control(id, role, name)
     }
 
     fn page(elements: Vec<Element>) -> Observation {

@@ -63,61 +63,16 @@ pub fn section(h: &mut String, tree: &TreeRecord) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::event::PlanEvent;
-    use crate::planner::tree::TreeEvent;
-    use crate::planner::tree::event::Queued;
+    use crate::planner::tree::record::one_committed_search;
 
     #[test]
     fn the_report_lists_each_search_with_its_nodes_escaped_and_the_committed_path_marked() {
-        let events = [
-            TreeEvent::SearchBegan {
-                search: 1,
-                root: 0,
-                committed: 0,
-                url: "http://s/".into(),
-                title: "<Home>".into(),
-            },
-            TreeEvent::Expanded {
-                search: 1,
-                parent: 0,
-                priority: 0.5,
-                queued: vec![
-                    Queued {
-                        node: 1,
-                        action: "type [2] [<b>] [1]".into(),
-                        count: 3,
-                    },
-                    Queued {
-                        node: 2,
-                        action: "click [3]".into(),
-                        count: 1,
-                    },
-                ],
-                refused: vec![],
-                unreadable: 0,
-                error: None,
-            },
-            TreeEvent::Valued {
-                search: 1,
-                node: 1,
-                parent: 0,
-                actions: vec!["type [2] [<b>] [1]".into()],
-                url: "http://s/search".into(),
-                title: "Results".into(),
-                samples: vec![],
-                value: 1.0,
-                error: None,
-            },
-            TreeEvent::Committed {
-                search: 1,
-                node: 1,
-                actions: vec!["type [2] [<b>] [1]".into()],
-                value: 1.0,
-                url: "http://s/search".into(),
-            },
-        ]
-        .map(|event| PlanEvent::Tree { event });
-        let tree = TreeRecord::from_events(&events).unwrap();
+        let tree = one_committed_search(
+            "<Home>",
+            &["type [2] [<b>] [1]", "click [3]"],
+            "http://s/search",
+            "Results",
+        );
         let mut h = String::new();
         section(&mut h, &tree);
         assert!(

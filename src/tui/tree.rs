@@ -135,57 +135,13 @@ pub async fn show(mut view: TreeView, theme: &Theme) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::event::PlanEvent;
-    use crate::planner::tree::TreeEvent;
-    use crate::planner::tree::event::Queued;
-    use crate::planner::tree::record::TreeRecord;
+    use crate::planner::tree::record::one_committed_search;
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
 
     #[test]
     fn the_view_draws_the_nodes_their_values_and_the_committed_path() {
-        let events = [
-            TreeEvent::SearchBegan {
-                search: 1,
-                root: 0,
-                committed: 0,
-                url: "http://s/".into(),
-                title: "Home".into(),
-            },
-            TreeEvent::Expanded {
-                search: 1,
-                parent: 0,
-                priority: 0.5,
-                queued: vec![Queued {
-                    node: 1,
-                    action: "click [4]".into(),
-                    count: 7,
-                }],
-                refused: vec![],
-                unreadable: 0,
-                error: None,
-            },
-            TreeEvent::Valued {
-                search: 1,
-                node: 1,
-                parent: 0,
-                actions: vec!["click [4]".into()],
-                url: "http://s/shoes".into(),
-                title: "Shoes".into(),
-                samples: vec![],
-                value: 1.0,
-                error: None,
-            },
-            TreeEvent::Committed {
-                search: 1,
-                node: 1,
-                actions: vec!["click [4]".into()],
-                value: 1.0,
-                url: "http://s/shoes".into(),
-            },
-        ]
-        .map(|event| PlanEvent::Tree { event });
-        let record = TreeRecord::from_events(&events).unwrap();
+        let record = one_committed_search("Home", &["click [4]"], "http://s/shoes", "Shoes");
         let mut view = TreeView::new("Open shoes".into(), &record);
         view.key(TreeKey::Last);
         let mut terminal = Terminal::new(TestBackend::new(100, 24)).unwrap();

@@ -478,6 +478,65 @@ fn node_text(n: &NodeRecord) -> String {
     }
 }
 
+/// The smallest tree a view draws, for the views' tests: one search from
+/// `http://s/` (titled `home_title`) that queues `actions` under the root,
+/// values the first at 1.0 (it reaches `reached`) and commits it.
+#[cfg(test)]
+pub(crate) fn one_committed_search(
+    home_title: &str,
+    actions: &[&str],
+    reached: &str,
+    reached_title: &str,
+) -> TreeRecord {
+    use crate::planner::tree::event::Queued;
+    let first = actions.first().map(|a| a.to_string()).unwrap_or_default();
+    let events = [
+        TreeEvent::SearchBegan {
+            search: 1,
+            root: 0,
+            committed: 0,
+            url: "http://s/".into(),
+            title: home_title.into(),
+        },
+        TreeEvent::Expanded {
+            search: 1,
+            parent: 0,
+            priority: 0.5,
+            queued: (1..)
+                .zip(actions)
+                .map(|(node, action)| Queued {
+                    node,
+                    action: action.to_string(),
+                    count: 1,
+                })
+                .collect(),
+            refused: vec![],
+            unreadable: 0,
+            error: None,
+        },
+        TreeEvent::Valued {
+            search: 1,
+            node: 1,
+            parent: 0,
+            actions: vec![first.clone()],
+            url: reached.into(),
+            title: reached_title.into(),
+            samples: vec![],
+            value: 1.0,
+            error: None,
+        },
+        TreeEvent::Committed {
+            search: 1,
+            node: 1,
+            actions: vec![first],
+            value: 1.0,
+            url: reached.into(),
+        },
+    ]
+    .map(|event| PlanEvent::Tree { event });
+    TreeRecord::from_events(&events).expect("the events hold a search")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
