@@ -488,20 +488,29 @@ async fn one_step(
             settings.horizon = h;
             let cpu = cpu_ns();
             let started = Instant::now();
-            let plan = plan_step(&roles, &settings, ctx, None).await;
+            let plan =
+                plan_step(&roles, &settings, ctx, dreamscope::planner::Emitter::none()).await;
             let wall = started.elapsed();
             let cpu = since(cpu);
             check_plan(plan.as_ref().ok());
             (step_cost(server, 0, wall), cpu)
         }
         Shape::Expand => {
-            let mut plan = plan_step(&roles, &settings, ctx, None)
+            let mut plan = plan_step(&roles, &settings, ctx, dreamscope::planner::Emitter::none())
                 .await
                 .expect("the H = 1 step plans");
             let from = server.requests().len();
             let cpu = cpu_ns();
             let started = Instant::now();
-            expand_depth(&roles, &settings, ctx, &mut plan, None, None).await;
+            expand_depth(
+                &roles,
+                &settings,
+                ctx,
+                &mut plan,
+                None,
+                dreamscope::planner::Emitter::none(),
+            )
+            .await;
             let wall = started.elapsed();
             let cpu = since(cpu);
             check_plan(Some(&plan));
@@ -763,27 +772,33 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
         let actions: Vec<Action> = (1..=5)
             .map(|i| Action::Click { id: ElementId(i) })
             .collect();
-        rec.record(&PlanEvent::Observed {
+        rec.record_at(
             step,
-            observation: Box::new(obs(step)),
-        })?;
+            &PlanEvent::Observed {
+                step,
+                observation: Box::new(obs(step)),
+            },
+        )?;
         for role in ["policy", "refiner", "world_model", "reward"] {
-            rec.record(&PlanEvent::Call {
-                call: CallRecord {
-                    role: role.into(),
-                    model: "gpt-4o".into(),
-                    prompt: prompt.clone(),
-                    responses: vec![change.clone(); 3],
-                    input_tokens: 1000,
-                    output_tokens: 100,
-                    cost_usd: Some(0.01),
-                    requests: 1,
-                    images: 1,
-                    prompt_chars: 2000,
-                    latency_ms: 800,
-                    error: None,
+            rec.record_at(
+                step,
+                &PlanEvent::Call {
+                    call: CallRecord {
+                        role: role.into(),
+                        model: "gpt-4o".into(),
+                        prompt: prompt.clone(),
+                        responses: vec![change.clone(); 3],
+                        input_tokens: 1000,
+                        output_tokens: 100,
+                        cost_usd: Some(0.01),
+                        requests: 1,
+                        images: 1,
+                        prompt_chars: 2000,
+                        latency_ms: 800,
+                        error: None,
+                    },
                 },
-            })?;
+            )?;
         }
         let candidates: Vec<Candidate> = actions
             .iter()
@@ -798,55 +813,79 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
                 direct_samples: Vec::new(),
             })
             .collect();
-        rec.record(&PlanEvent::Proposed {
-            candidates,
-            samples: 20,
-            unreadable: 0,
-        })?;
-        rec.record(&PlanEvent::Refined {
-            kept: vec![0, 1, 2, 3, 4],
-            readable: true,
-        })?;
+        rec.record_at(
+            step,
+            &PlanEvent::Proposed {
+                candidates,
+                samples: 20,
+                unreadable: 0,
+            },
+        )?;
+        rec.record_at(
+            step,
+            &PlanEvent::Refined {
+                kept: vec![0, 1, 2, 3, 4],
+                readable: true,
+            },
+        )?;
         for (c, action) in actions.iter().enumerate() {
             for t in 0..3 {
-                rec.record(&PlanEvent::Imagined {
-                    candidate: c,
-                    trajectory: t,
-                    step: ImaginedStep {
-                        action: Some(action.clone()),
-                        said: None,
-                        change: change.clone(),
+                rec.record_at(
+                    step,
+                    &PlanEvent::Imagined {
+                        candidate: c,
+                        trajectory: t,
+                        step: ImaginedStep {
+                            action: Some(action.clone()),
+                            said: None,
+                            change: change.clone(),
+                        },
                     },
-                })?;
-                rec.record(&PlanEvent::Scored {
-                    candidate: c,
-                    trajectory: Some(t),
-                    samples: (0..10).map(sample).collect(),
-                })?;
+                )?;
+                rec.record_at(
+                    step,
+                    &PlanEvent::Scored {
+                        candidate: c,
+                        trajectory: Some(t),
+                        samples: (0..10).map(sample).collect(),
+                    },
+                )?;
             }
         }
-        rec.record(&PlanEvent::Decided {
-            chosen: 0,
-            action: actions[0].clone(),
-            decided_by: DecidedBy::Value,
-            value: Some(0.6),
-        })?;
-        rec.record(&PlanEvent::Decision {
+        rec.record_at(
             step,
-            decision: Decision::Execute {
+            &PlanEvent::Decided {
+                chosen: 0,
                 action: actions[0].clone(),
                 decided_by: DecidedBy::Value,
-                reason: "planner: highest value 0.60".into(),
+                value: Some(0.6),
             },
-        })?;
-        rec.record(&PlanEvent::Executed {
-            action: actions[0].clone(),
-            error: None,
-        })?;
-        rec.record(&PlanEvent::Observed {
-            step: step + 1,
-            observation: Box::new(obs(step + 1)),
-        })?;
+        )?;
+        rec.record_at(
+            step,
+            &PlanEvent::Decision {
+                step,
+                decision: Decision::Execute {
+                    action: actions[0].clone(),
+                    decided_by: DecidedBy::Value,
+                    reason: "planner: highest value 0.60".into(),
+                },
+            },
+        )?;
+        rec.record_at(
+            step,
+            &PlanEvent::Executed {
+                action: actions[0].clone(),
+                error: None,
+            },
+        )?;
+        rec.record_at(
+            step + 1,
+            &PlanEvent::Observed {
+                step: step + 1,
+                observation: Box::new(obs(step + 1)),
+            },
+        )?;
         let comparison = Comparison {
             predicted: vec![change.clone(); 3],
             actual: ObservationDiff {
@@ -855,9 +894,12 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
             },
             unsupported: vec!["cart count".into()],
         };
-        rec.record(&PlanEvent::Compared {
-            comparison: comparison.clone(),
-        })?;
+        rec.record_at(
+            step,
+            &PlanEvent::Compared {
+                comparison: comparison.clone(),
+            },
+        )?;
         let report = StepReport {
             step,
             url: format!("http://127.0.0.1:9/page/{step}"),
@@ -900,22 +942,28 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
             llm: LlmTotals::default(),
             llm_by_role: Default::default(),
         };
-        rec.record(&PlanEvent::StepEnded {
-            report: Box::new(report),
-        })?;
+        rec.record_at(
+            step,
+            &PlanEvent::StepEnded {
+                report: Box::new(report),
+            },
+        )?;
     }
-    rec.record(&PlanEvent::RunEnded {
-        summary: RunSummary {
-            blind_steps: 0,
-            status: RunStatus::MaxSteps,
-            steps: 1000,
-            answer: None,
-            session: None,
-            llm: LlmTotals::default(),
-            llm_by_role: Default::default(),
-            error: None,
+    rec.record_at(
+        1000,
+        &PlanEvent::RunEnded {
+            summary: RunSummary {
+                blind_steps: 0,
+                status: RunStatus::MaxSteps,
+                steps: 1000,
+                answer: None,
+                session: None,
+                llm: LlmTotals::default(),
+                llm_by_role: Default::default(),
+                error: None,
+            },
         },
-    })?;
+    )?;
     let events = rec.len();
     drop(rec);
     let size = std::fs::metadata(dir.join("events.jsonl"))?.len();

@@ -13,6 +13,7 @@ use dreamscope::browser::{Browser, CdpBrowser};
 use dreamscope::domain::{Action, DecidedBy, Element, ElementId, Observation, UnreadableRewards};
 use dreamscope::llm::Png;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
+use dreamscope::planner::Emitter;
 use dreamscope::planner::gate::{Autonomy, GatePolicy};
 use dreamscope::planner::run::{RunConfig, RunStatus, StepReport, run};
 use dreamscope::planner::{PlannerKind, Roles, Settings, StepContext, plan_step};
@@ -102,7 +103,7 @@ async fn run_on_chain(
     let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
     let recording = spawn_recorder(recorder, rx);
     let mut reports = Vec::new();
-    let summary = run(&browser, &roles(&server), &config, Some(tx), |r| {
+    let summary = run(&browser, &roles(&server), &config, Emitter::new(tx), |r| {
         reports.push(r.clone())
     })
     .await;
@@ -260,7 +261,7 @@ async fn reactive_executes_one_policy_sample_and_reactive_vote_the_majority_of_n
         planner: PlannerKind::Reactive,
         ..Settings::default()
     };
-    let plan = plan_step(&roles(&server), &reactive, &ctx(), None)
+    let plan = plan_step(&roles(&server), &reactive, &ctx(), Emitter::none())
         .await
         .unwrap();
     assert_eq!(
@@ -280,7 +281,7 @@ async fn reactive_executes_one_policy_sample_and_reactive_vote_the_majority_of_n
         planner: PlannerKind::ReactiveVote,
         ..Settings::default()
     };
-    let plan = plan_step(&roles(&server), &vote, &ctx(), None)
+    let plan = plan_step(&roles(&server), &vote, &ctx(), Emitter::none())
         .await
         .unwrap();
     assert_eq!(requests(&server, "policy"), [20], "n = max(2K, 20)");
@@ -312,7 +313,7 @@ async fn value_with(rule: UnreadableRewards) -> (Option<f64>, usize) {
         unreadable_rewards: rule,
         ..Settings::default()
     };
-    let plan = plan_step(&roles(&server), &settings, &ctx(), None)
+    let plan = plan_step(&roles(&server), &settings, &ctx(), Emitter::none())
         .await
         .unwrap();
     let t = &plan.candidates[0].trajectories[0];

@@ -14,6 +14,7 @@ use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::planner::decide::{Decider, Decision, DecisionPoint};
 use dreamscope::planner::gate::{Autonomy, GatePolicy, GateVerdict};
 use dreamscope::planner::run::{RunConfig, RunStatus, run, run_with};
+use dreamscope::planner::{Emitter, StepEvent};
 use dreamscope::planner::{
     PlanEvent, PlannerKind, Roles, Settings, StepContext, expand_depth, plan_step,
 };
@@ -89,9 +90,14 @@ fn roles_asked(server: &ScriptedServer, role: &str) -> usize {
 #[tokio::test]
 async fn dreamer_picks_what_the_reward_model_prefers_over_the_most_frequent() {
     let server = ScriptedServer::start(script()).await.unwrap();
-    let plan = plan_step(&roles(&server), &Settings::default(), &ctx(), None)
-        .await
-        .unwrap();
+    let plan = plan_step(
+        &roles(&server),
+        &Settings::default(),
+        &ctx(),
+        Emitter::none(),
+    )
+    .await
+    .unwrap();
     assert_eq!(
         plan.candidates[0].action,
         Action::Click { id: ElementId(1) },
@@ -232,7 +238,7 @@ async fn identical_trajectories_share_each_deeper_request_until_their_samples_di
         horizon: 2,
         ..Settings::default()
     };
-    let plan = plan_step(&roles(&server), &settings, &ctx(), None)
+    let plan = plan_step(&roles(&server), &settings, &ctx(), Emitter::none())
         .await
         .unwrap();
     let imagined: Vec<u32> = requests_of(&server, "policy")
@@ -293,9 +299,11 @@ async fn expanding_depth_extends_identical_trajectories_together_and_rescores_th
         .unwrap();
     let r = roles(&server);
     let settings = Settings::default();
-    let mut plan = plan_step(&r, &settings, &ctx(), None).await.unwrap();
+    let mut plan = plan_step(&r, &settings, &ctx(), Emitter::none())
+        .await
+        .unwrap();
     let before = server.requests().len();
-    expand_depth(&r, &settings, &ctx(), &mut plan, Some(1), None).await;
+    expand_depth(&r, &settings, &ctx(), &mut plan, Some(1), Emitter::none()).await;
     let after: Vec<(Option<String>, u32)> = server.requests()[before..]
         .iter()
         .map(|q| (q.role.clone(), q.n))
@@ -331,7 +339,7 @@ async fn reactive_vote_picks_the_most_frequent_and_simulates_nothing() {
         planner: PlannerKind::ReactiveVote,
         ..Settings::default()
     };
-    let plan = plan_step(&roles(&server), &settings, &ctx(), None)
+    let plan = plan_step(&roles(&server), &settings, &ctx(), Emitter::none())
         .await
         .unwrap();
     assert_eq!(
@@ -366,7 +374,9 @@ async fn rerank_scores_candidates_directly() {
         planner: PlannerKind::Rerank,
         ..Settings::default()
     };
-    let plan = plan_step(&r, &settings, &ctx(), None).await.unwrap();
+    let plan = plan_step(&r, &settings, &ctx(), Emitter::none())
+        .await
+        .unwrap();
     assert_eq!(
         plan.chosen_action(),
         Some(&Action::Click { id: ElementId(2) })
@@ -388,12 +398,12 @@ async fn a_refiner_answering_garbage_keeps_every_candidate() {
     let mut r = roles(&full);
     r.refiner = roles(&server).refiner;
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
-    let plan = plan_step(&r, &Settings::default(), &ctx(), Some(tx))
+    let plan = plan_step(&r, &Settings::default(), &ctx(), Emitter::new(tx))
         .await
         .unwrap();
     assert!(plan.candidates.iter().all(|c| !c.refined_out));
     let mut refined = None;
-    while let Ok(e) = rx.try_recv() {
+    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
         if let PlanEvent::Refined { kept, readable } = e {
             refined = Some((kept, readable));
         }
@@ -443,7 +453,7 @@ async fn a_failed_world_model_call_is_shown_failed_and_the_step_completes() {
         failing.world_model.clone(),
     ));
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
-    let plan = plan_step(&r, &Settings::default(), &ctx(), Some(tx))
+    let plan = plan_step(&r, &Settings::default(), &ctx(), Emitter::new(tx))
         .await
         .unwrap();
     let hats = &plan.candidates[1];
@@ -468,7 +478,7 @@ async fn a_failed_world_model_call_is_shown_failed_and_the_step_completes() {
         "the step still decides"
     );
     let mut failed = false;
-    while let Ok(e) = rx.try_recv() {
+    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
         failed |= matches!(e, PlanEvent::Failed { candidate: 1, .. });
     }
     assert!(failed, "the failure is an event");
@@ -510,7 +520,7 @@ async fn guarded_autonomy_stops_before_placing_an_order() {
         task_images: Default::default(),
     };
     let mut reports = Vec::new();
-    let summary = run(&browser, &roles(&server), &config, None, |r| {
+    let summary = run(&browser, &roles(&server), &config, Emitter::none(), |r| {
         reports.push(r.clone())
     })
     .await;
@@ -559,7 +569,7 @@ async fn three_unreadable_proposals_in_a_row_end_the_run() {
         max_steps: 10,
         task_images: Default::default(),
     };
-    let summary = run(&browser, &roles(&server), &config, None, |_| {}).await;
+    let summary = run(&browser, &roles(&server), &config, Emitter::none(), |_| {}).await;
     assert_eq!(summary.status, RunStatus::ParseFailures);
     assert_eq!(summary.steps, 3);
     let _ = dreamscope::browser::Browser::close(&browser).await;
@@ -619,14 +629,14 @@ async fn a_person_s_decisions_are_carried_out_and_streamed_in_order() {
         &roles(&server),
         &config,
         &mut person,
-        Some(tx),
+        Emitter::new(tx),
         |_| {},
     )
     .await;
     assert_eq!(summary.status, RunStatus::Stopped);
     assert_eq!(summary.answer.as_deref(), Some("hello"));
     let mut kinds = Vec::new();
-    while let Ok(e) = rx.try_recv() {
+    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
         let json = serde_json::to_value(&e).unwrap();
         let kind = json["kind"].as_str().unwrap().to_string();
         // Every event survives the journal's round trip.
@@ -664,7 +674,7 @@ async fn cancelling_a_step_aborts_every_call_in_flight() {
     .unwrap();
     let roles = roles(&server);
     let (settings, ctx) = (Settings::default(), ctx());
-    let step = plan_step(&roles, &settings, &ctx, None);
+    let step = plan_step(&roles, &settings, &ctx, Emitter::none());
     // The inspector cancels by dropping the step's future (quit, or a new step).
     let cancelled = tokio::time::timeout(Duration::from_millis(800), step).await;
     assert!(cancelled.is_err(), "the step was still simulating");

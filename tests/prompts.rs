@@ -12,6 +12,7 @@ use std::time::Duration;
 use dreamscope::domain::{Action, Element, ElementId, Observation};
 use dreamscope::llm::Png;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedRequest, ScriptedServer};
+use dreamscope::planner::Emitter;
 use dreamscope::planner::{PlannerKind, Settings, StepContext, plan_step};
 
 const TASK: &str = "Put the red felt hat in the cart";
@@ -93,7 +94,9 @@ async fn the_world_model_never_reads_the_task_and_every_reward_request_carries_t
     .await
     .unwrap();
     let roles = common::scripted_roles(&server, Duration::from_secs(5));
-    plan_step(&roles, &horizon(2), &ctx(), None).await.unwrap();
+    plan_step(&roles, &horizon(2), &ctx(), Emitter::none())
+        .await
+        .unwrap();
     let world = asked(&server, "world_model");
     assert!(
         world.len() >= 4,
@@ -133,7 +136,9 @@ async fn an_imagined_step_at_horizon_two_reaches_the_world_model_as_a_sentence()
     .await
     .unwrap();
     let roles = common::scripted_roles(&server, Duration::from_secs(5));
-    let plan = plan_step(&roles, &horizon(2), &ctx(), None).await.unwrap();
+    let plan = plan_step(&roles, &horizon(2), &ctx(), Emitter::none())
+        .await
+        .unwrap();
     let imagined: Vec<_> = asked(&server, "policy")
         .into_iter()
         .filter(|r| r.text.contains("IMAGINED SO FAR"))
@@ -172,7 +177,9 @@ async fn an_imagined_stop_ends_the_trajectory_and_an_unreadable_action_is_shown(
     .await
     .unwrap();
     let roles = common::scripted_roles(&server, Duration::from_secs(5));
-    let plan = plan_step(&roles, &horizon(3), &ctx(), None).await.unwrap();
+    let plan = plan_step(&roles, &horizon(3), &ctx(), Emitter::none())
+        .await
+        .unwrap();
     let steps = &plan.candidates[0].trajectories[0].steps;
     assert_eq!(steps.len(), 2, "the candidate, then the stop: {steps:?}");
     assert_eq!(
@@ -192,7 +199,9 @@ async fn an_imagined_stop_ends_the_trajectory_and_an_unreadable_action_is_shown(
         .await
         .unwrap();
     let roles = common::scripted_roles(&server, Duration::from_secs(5));
-    let plan = plan_step(&roles, &horizon(2), &ctx(), None).await.unwrap();
+    let plan = plan_step(&roles, &horizon(2), &ctx(), Emitter::none())
+        .await
+        .unwrap();
     let trajectory = &plan.candidates[0].trajectories[0];
     assert_eq!(trajectory.steps.len(), 2, "{:?}", trajectory.steps);
     assert_eq!(trajectory.steps[1].text(), "(unreadable imagined action)");
@@ -207,7 +216,9 @@ async fn rerank_asks_the_reward_model_with_its_own_prompt() {
         planner: PlannerKind::Rerank,
         ..Settings::default()
     };
-    let plan = plan_step(&roles, &settings, &ctx(), None).await.unwrap();
+    let plan = plan_step(&roles, &settings, &ctx(), Emitter::none())
+        .await
+        .unwrap();
     assert!(plan.chosen_action().is_some());
     assert!(
         asked(&server, "world_model").is_empty(),

@@ -24,6 +24,7 @@ use dreamscope::domain::{
 };
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::llm::{ApiKey, OpenAiCompatible, OpenAiConfig};
+use dreamscope::planner::Emitter;
 use dreamscope::planner::decide::{Decision, GateDecider};
 use dreamscope::planner::gate::{Autonomy, GatePolicy, GateVerdict};
 use dreamscope::planner::llm_roles::{LlmPolicy, LlmRefiner, LlmReward, LlmRole, LlmWorldModel};
@@ -214,8 +215,13 @@ fn craft_session(parent: &Path, task: &str, decided_by: DecidedBy) -> PathBuf {
             },
         },
     ];
+    // One step: the page after its action belongs to the next.
     for e in &events {
-        r.record(e).unwrap();
+        let step = match e {
+            PlanEvent::Observed { step, .. } => *step,
+            _ => 1,
+        };
+        r.record_at(step, e).unwrap();
     }
     dir
 }
@@ -420,7 +426,7 @@ async fn a_typed_password_never_reaches_the_session() {
         &scripted_roles(&server, Some(KEY)),
         &config,
         &mut GateDecider,
-        Some(tx),
+        Emitter::new(tx),
         |r| reports.push(r.clone()),
     )
     .await;
@@ -926,7 +932,7 @@ async fn record_the_example_session() {
         &roles,
         &config,
         &mut GateDecider,
-        Some(tx),
+        Emitter::new(tx),
         |_| {},
     )
     .await;

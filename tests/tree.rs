@@ -24,6 +24,7 @@ use dreamscope::planner::tree::{
     Resettable, TaskTypeSource, TreeError, TreeEvent, TreeOutcome, TreeSettings, TreeStatus,
     TreeTask, tree_run,
 };
+use dreamscope::planner::{Emitter, StepEvent};
 use dreamscope::sandbox::reset::SandboxSite;
 use dreamscope::sandbox::{SandboxServer, Site};
 
@@ -146,9 +147,9 @@ async fn run(
     settings: TreeSettings,
 ) -> (TreeOutcome, Vec<PlanEvent>) {
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
-    let outcome = tree_run(site, roles, task, settings, Some(tx)).await;
+    let outcome = tree_run(site, roles, task, settings, Emitter::new(tx)).await;
     let mut events = Vec::new();
-    while let Ok(e) = rx.try_recv() {
+    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
         events.push(e);
     }
     (outcome, events)

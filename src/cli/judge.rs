@@ -107,9 +107,9 @@ fn record(
 pub fn tap(
     enabled: bool,
     roles: &dreamscope::planner::Roles,
-    record: tokio::sync::mpsc::UnboundedSender<PlanEvent>,
+    record: tokio::sync::mpsc::UnboundedSender<dreamscope::planner::StepEvent>,
 ) -> (
-    tokio::sync::mpsc::UnboundedSender<PlanEvent>,
+    tokio::sync::mpsc::UnboundedSender<dreamscope::planner::StepEvent>,
     Option<tokio::task::JoinHandle<()>>,
 ) {
     if !enabled {

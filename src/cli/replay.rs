@@ -14,10 +14,10 @@ use super::output::{errln, outln};
 use dreamscope::app::{self, replay::Book};
 use dreamscope::domain::Screenshot;
 use dreamscope::llm::config::ModelsConfig;
-use dreamscope::planner::PlanEvent;
 use dreamscope::planner::gate::{Autonomy, GatePolicy};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::planner::tree::record::TreeRecord;
+use dreamscope::planner::{PlanEvent, StepEvent};
 use dreamscope::session::mask::Masker;
 use dreamscope::session::resimulate::resimulate;
 use dreamscope::session::{Recorder, Session, SessionError, SessionMeta};
@@ -249,7 +249,7 @@ pub fn start_session(
     meta: &SessionMeta,
     masker: Masker,
     then: impl FnMut(&PlanEvent) + Send + 'static,
-) -> anyhow::Result<(PathBuf, UnboundedSender<PlanEvent>, RecorderTask)> {
+) -> anyhow::Result<(PathBuf, UnboundedSender<StepEvent>, RecorderTask)> {
     let recorder = Recorder::create_in(parent, meta, masker).with_context(|| {
         format!(
             "cannot save the session under {} (choose another folder with --session-dir)",

@@ -7,10 +7,10 @@ use clap::Args;
 
 use dreamscope::browser::{Browser, CdpBrowser};
 use dreamscope::domain::UnreadableRewards;
-use dreamscope::planner::PlanEvent;
 use dreamscope::planner::gate::{Autonomy, GatePolicy};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::planner::run::{RunConfig, RunStatus, run};
+use dreamscope::planner::{Emitter, PlanEvent};
 use dreamscope::planner::{PlannerKind, Roles, Settings};
 use dreamscope::sandbox::SandboxServer;
 use dreamscope::session::mask::Masker;
@@ -181,7 +181,7 @@ pub(super) fn run_config(args: &RunArgs, start_url: &str) -> anyhow::Result<RunC
         },
         gate: GatePolicy::for_start(args.autonomy, start_url, &args.allow_domains),
         max_steps: args.max_steps,
-        task_images: super::task_images::read_files(&args.task_image)?,
+        task_images: dreamscope::bench::runner::images::read_files(&args.task_image)?,
     })
 }
 
@@ -281,7 +281,7 @@ pub async fn run_command(args: RunArgs) -> anyhow::Result<ExitCode> {
         session_dir.display()
     );
     let (events, judging) = super::judge::tap(args.judge, &roles, events);
-    let summary = run(&browser, &roles, &config, Some(events), |_| {}).await;
+    let summary = run(&browser, &roles, &config, Emitter::new(events), |_| {}).await;
     super::judge::finish_tap(judging).await;
     super::replay::finish_session(recorder).await;
     // Printed as the journal holds it, so a replay prints the same.

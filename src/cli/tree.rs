@@ -121,10 +121,13 @@ pub async fn recorded(
 ) -> anyhow::Result<(TreeOutcome, PathBuf)> {
     let (dir, events, recorder) =
         super::replay::start_session(place.parent, place.meta, place.masker, then)?;
-    let outcome = tree_run(site, roles, task, settings, Some(events.clone())).await;
+    let events = dreamscope::planner::Emitter::new(events);
+    let outcome = tree_run(site, roles, task, settings, events.clone()).await;
     let mut summary = outcome.summary();
     summary.session = Some(dir.display().to_string());
-    let _ = events.send(PlanEvent::RunEnded { summary });
+    events
+        .at(summary.steps)
+        .emit(PlanEvent::RunEnded { summary });
     drop(events);
     super::replay::finish_session(recorder).await;
     Ok((outcome, dir))

@@ -34,6 +34,8 @@ pub struct DecisionPoint<'a> {
     /// What each candidate's action can trigger, as the browser said before
     /// the step was decided (index-aligned with `plan.candidates`).
     pub effects: &'a [ActionEffects],
+    /// Where deeper work the decider asks for reports, stamped with `step`.
+    pub events: &'a super::event::Emitter,
 }
 
 /// What happens with a planned step; recorded with who decided and why.

@@ -1,8 +1,10 @@
 //! The typed event stream of a run: everything inside a step as it happens,
-//! and the run loop's own events. The inspector and the session journal
-//! consume it; the journal stores it one event per line.
+//! and the run loop's own events, each stamped with its step by whoever
+//! emitted it. The inspector and the session journal consume it; the
+//! journal stores it one event per line, with the step.
 
 use serde::{Deserialize, Serialize};
+use tokio::sync::mpsc::UnboundedSender;
 
 use super::decide::Decision;
 use super::report::{Comparison, RunSummary, StepReport};
@@ -96,4 +98,107 @@ pub enum PlanEvent {
     Tree {
         event: super::tree::TreeEvent,
     },
+}
+
+/// An event and the step it belongs to, stamped where it was emitted: the
+/// run loop knows which step it is in, so no consumer has to guess from the
+/// order of events (ARCHITECTURE.md, The event stream).
+///
+/// The step of an `Observed` event is the step that plans on that page: the
+/// page that followed step k's action is stamped k + 1, like its own
+/// `step` field. Everything else a step does (its plan, decision, action,
+/// comparison, report) carries that step's number. Events outside any step
+/// (the run's end, a tree search's start) carry the step the run was in.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StepEvent {
+    pub step: u32,
+    pub event: PlanEvent,
+}
+
+/// Where a run's events go, stamped with the current step. Cloning shares
+/// the listener; [`Emitter::at`] gives the same listener at another step.
+/// With no listener (`Emitter::none`) every event is dropped.
+#[derive(Debug, Clone, Default)]
+pub struct Emitter {
+    tx: Option<UnboundedSender<StepEvent>>,
+    step: u32,
+}
+
+impl Emitter {
+    /// Events go to `tx`, stamped step 0 until [`Emitter::at`] says otherwise.
+    pub fn new(tx: UnboundedSender<StepEvent>) -> Emitter {
+        Emitter {
+            tx: Some(tx),
+            step: 0,
+        }
+    }
+
+    /// Nobody listens.
+    pub fn none() -> Emitter {
+        Emitter::default()
+    }
+
+    /// The same listener, stamping `step`.
+    pub fn at(&self, step: u32) -> Emitter {
+        Emitter {
+            tx: self.tx.clone(),
+            step,
+        }
+    }
+
+    /// The step this emitter stamps.
+    pub fn step(&self) -> u32 {
+        self.step
+    }
+
+    /// Whether anyone listens (still).
+    pub fn listening(&self) -> bool {
+        self.tx.as_ref().is_some_and(|tx| !tx.is_closed())
+    }
+
+    /// Sends `event` stamped with this emitter's step. A listener that went
+    /// away does not stop the run: the event is dropped.
+    pub fn emit(&self, event: PlanEvent) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(StepEvent {
+                step: self.step,
+                event,
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_emitter_stamps_its_step_and_at_moves_it_on_the_same_listener() {
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let first = Emitter::new(tx).at(3);
+        let next = first.at(4);
+        first.emit(PlanEvent::Refined {
+            kept: vec![0],
+            readable: true,
+        });
+        next.emit(PlanEvent::Refined {
+            kept: vec![1],
+            readable: true,
+        });
+        let steps: Vec<u32> = std::iter::from_fn(|| rx.try_recv().ok())
+            .map(|e| e.step)
+            .collect();
+        assert_eq!(steps, [3, 4]);
+        assert_eq!(first.step(), 3);
+    }
+
+    #[test]
+    fn an_emitter_without_a_listener_drops_events() {
+        let none = Emitter::none();
+        assert!(!none.listening());
+        none.emit(PlanEvent::Refined {
+            kept: Vec::new(),
+            readable: false,
+        });
+    }
 }

@@ -16,5 +16,6 @@ pub mod step;
 pub mod tree;
 pub mod watch;
 
+pub use event::{Emitter, StepEvent};
 pub use roles::{CallRecord, Proposal, Refinement, RoleError, RoleNames, Roles, StepContext};
 pub use step::{PlanError, PlanEvent, PlannerKind, Settings, StepPlan, expand_depth, plan_step};

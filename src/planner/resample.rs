@@ -3,19 +3,11 @@
 //! candidates rests on a better estimate. Nothing imagined is recomputed.
 
 use futures::future::join_all;
-use tokio::sync::mpsc::UnboundedSender;
 
-use super::event::PlanEvent;
+use super::event::{Emitter, PlanEvent};
 use super::roles::{Roles, StepContext};
 use super::step::StepPlan;
 use crate::domain::{ScoreSample, TrajectoryState, UnreadableRewards, choose};
-
-fn send(events: &Option<UnboundedSender<PlanEvent>>, event: PlanEvent) {
-    if let Some(tx) = events {
-        // A listener that went away does not stop the work.
-        let _ = tx.send(event);
-    }
-}
 
 /// Adds `samples` reward samples to each scored trajectory of `only` (or of
 /// every live candidate), then chooses again. Each `Scored` event carries the
@@ -29,7 +21,7 @@ pub async fn resimulate(
     only: Option<usize>,
     samples: u32,
     unreadable: UnreadableRewards,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
 ) {
     let samples = samples.max(1);
     let mut jobs = Vec::new();
@@ -47,25 +39,19 @@ pub async fn resimulate(
                     Ok((mut more, records)) => {
                         ScoreSample::apply(&mut more, unreadable);
                         trajectory.samples.extend(more);
-                        send(
-                            events,
-                            PlanEvent::Scored {
-                                candidate: i,
-                                trajectory: Some(t),
-                                samples: trajectory.samples.clone(),
-                            },
-                        );
+                        events.emit(PlanEvent::Scored {
+                            candidate: i,
+                            trajectory: Some(t),
+                            samples: trajectory.samples.clone(),
+                        });
                         records
                     }
                     Err(e) => {
                         // The earlier samples still stand; only this call failed.
-                        send(
-                            events,
-                            PlanEvent::Error {
-                                stage: "resimulate".into(),
-                                message: format!("candidate {i}, trajectory {t}: {e}"),
-                            },
-                        );
+                        events.emit(PlanEvent::Error {
+                            stage: "resimulate".into(),
+                            message: format!("candidate {i}, trajectory {t}: {e}"),
+                        });
                         // The failed call is recorded with its error.
                         e.call().cloned().into_iter().collect()
                     }
@@ -75,20 +61,17 @@ pub async fn resimulate(
     }
     let records: Vec<_> = join_all(jobs).await.into_iter().flatten().collect();
     for call in records {
-        send(&events, PlanEvent::Call { call: call.clone() });
+        events.emit(PlanEvent::Call { call: call.clone() });
         plan.calls.push(call);
     }
     plan.chosen = choose(&plan.candidates);
     if let Some((i, decided_by)) = plan.chosen {
-        send(
-            &events,
-            PlanEvent::Decided {
-                chosen: i,
-                action: plan.candidates[i].action.clone(),
-                decided_by,
-                value: plan.candidates[i].value(),
-            },
-        );
+        events.emit(PlanEvent::Decided {
+            chosen: i,
+            action: plan.candidates[i].action.clone(),
+            decided_by,
+            value: plan.candidates[i].value(),
+        });
     }
 }
 
@@ -182,7 +165,7 @@ mod tests {
             (UnreadableRewards::Skip, false),
         ] {
             let mut plan = scored_plan();
-            resimulate(&roles, &ctx, &mut plan, None, 2, rule, None).await;
+            resimulate(&roles, &ctx, &mut plan, None, 2, rule, Emitter::none()).await;
             let samples = &plan.candidates[0].trajectories[0].samples;
             assert_eq!(samples.len(), 3, "the first sample and two new ones");
             assert!(

@@ -5,9 +5,8 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use tokio::sync::mpsc::UnboundedSender;
-
 use super::decide::{Decider, Decision, DecisionPoint, GateDecider, HaltStatus, propose, unvalued};
+use super::event::Emitter;
 use super::gate::{self, GatePolicy, GateVerdict};
 use super::roles::{CallRecord, Roles, StepContext};
 use super::step::{PlanEvent, Settings, plan_step};
@@ -93,12 +92,6 @@ impl Usage {
     }
 }
 
-fn send(events: &Option<UnboundedSender<PlanEvent>>, e: PlanEvent) {
-    if let Some(tx) = events {
-        let _ = tx.send(e);
-    }
-}
-
 /// Runs the task to a termination rule, with the gate deciding (no person).
 /// `on_step` sees each step's report as soon as the step ends; `events`
 /// streams everything inside the steps.
@@ -106,7 +99,7 @@ pub async fn run(
     browser: &dyn Browser,
     roles: &Roles,
     config: &RunConfig,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     on_step: impl FnMut(&StepReport) + Send,
 ) -> RunSummary {
     run_with(browser, roles, config, &mut GateDecider, events, on_step).await
@@ -118,7 +111,7 @@ pub async fn run_watched(
     roles: &Roles,
     config: &RunConfig,
     watch: &dyn EpisodeWatch,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     on_step: impl FnMut(&StepReport) + Send,
 ) -> RunSummary {
     let decider = &mut GateDecider;
@@ -132,7 +125,7 @@ pub async fn run_with(
     roles: &Roles,
     config: &RunConfig,
     decider: &mut dyn Decider,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     on_step: impl FnMut(&StepReport) + Send,
 ) -> RunSummary {
     run_inner(browser, roles, config, decider, &Unwatched, events, on_step).await
@@ -144,16 +137,13 @@ async fn run_inner(
     config: &RunConfig,
     decider: &mut dyn Decider,
     watch: &dyn EpisodeWatch,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     mut on_step: impl FnMut(&StepReport) + Send,
 ) -> RunSummary {
     let mut end_step = |report: &StepReport| {
-        send(
-            &events,
-            PlanEvent::StepEnded {
-                report: Box::new(report.clone()),
-            },
-        );
+        events.at(report.step).emit(PlanEvent::StepEnded {
+            report: Box::new(report.clone()),
+        });
         on_step(report);
     };
     let summary = episode(
@@ -166,12 +156,10 @@ async fn run_inner(
         &mut end_step,
     )
     .await;
-    send(
-        &events,
-        PlanEvent::RunEnded {
-            summary: summary.clone(),
-        },
-    );
+    // The run's end belongs to the step it ended in (0: before any).
+    events.at(summary.steps).emit(PlanEvent::RunEnded {
+        summary: summary.clone(),
+    });
     summary
 }
 
@@ -179,7 +167,7 @@ async fn observe(
     browser: &dyn Browser,
     roles: &Roles,
     step: u32,
-    events: &Option<UnboundedSender<PlanEvent>>,
+    events: &Emitter,
 ) -> Result<(Observation, u64), String> {
     let started = Instant::now();
     // The marked screenshot costs a second capture: only when a role reads it.
@@ -188,13 +176,10 @@ async fn observe(
         som: roles.som,
     };
     let (obs, _) = browser.observe(options).await.map_err(|e| e.to_string())?;
-    send(
-        events,
-        PlanEvent::Observed {
-            step,
-            observation: Box::new(obs.clone()),
-        },
-    );
+    events.at(step).emit(PlanEvent::Observed {
+        step,
+        observation: Box::new(obs.clone()),
+    });
     Ok((obs, started.elapsed().as_millis() as u64))
 }
 
@@ -216,7 +201,7 @@ async fn episode(
     config: &RunConfig,
     decider: &mut dyn Decider,
     watch: &dyn EpisodeWatch,
-    events: &Option<UnboundedSender<PlanEvent>>,
+    events: &Emitter,
     on_step: &mut (dyn FnMut(&StepReport) + Send),
 ) -> RunSummary {
     let mut usage = Usage::default();
@@ -246,6 +231,7 @@ async fn episode(
     };
 
     for step in 1..=config.max_steps {
+        let here = events.at(step);
         if watch.ended().await {
             return summary(RunStatus::EpisodeEnded, step - 1, None, None, &usage);
         }
@@ -261,7 +247,7 @@ async fn episode(
             task_images: config.task_images.clone(),
         };
         let plan_started = Instant::now();
-        let planned = plan_step(roles, &config.settings, &ctx, events.clone()).await;
+        let planned = plan_step(roles, &config.settings, &ctx, here.clone()).await;
         let mut report = StepReport {
             step,
             url: current.url.clone(),
@@ -336,6 +322,7 @@ async fn episode(
                 settings: &config.settings,
                 policy: &config.gate,
                 effects: &effects,
+                events: &here,
             })
             .await;
         // Planning includes what the decider asked for (deeper simulation).
@@ -344,13 +331,10 @@ async fn episode(
         report.add_calls(&plan.calls);
         usage.add(&plan.calls);
         report.candidates = plan.candidates.iter().map(CandidateReport::from).collect();
-        send(
-            events,
-            PlanEvent::Decision {
-                step,
-                decision: decision.clone(),
-            },
-        );
+        here.emit(PlanEvent::Decision {
+            step,
+            decision: decision.clone(),
+        });
         let (action, decided_by) = match decision {
             Decision::Execute {
                 action, decided_by, ..
@@ -451,13 +435,10 @@ async fn episode(
         let exec_started = Instant::now();
         let executed = browser.execute(&action).await;
         report.timing_ms.execute = exec_started.elapsed().as_millis() as u64;
-        send(
-            events,
-            PlanEvent::Executed {
-                action: action.clone(),
-                error: executed.as_ref().err().map(ToString::to_string),
-            },
-        );
+        here.emit(PlanEvent::Executed {
+            action: action.clone(),
+            error: executed.as_ref().err().map(ToString::to_string),
+        });
         match executed {
             Ok(_) => {
                 report.executed = true;
@@ -482,12 +463,9 @@ async fn episode(
         };
         if report.executed {
             let comparison = compare(index.map(|i| &plan.candidates[i]), &current, &next);
-            send(
-                events,
-                PlanEvent::Compared {
-                    comparison: comparison.clone(),
-                },
-            );
+            here.emit(PlanEvent::Compared {
+                comparison: comparison.clone(),
+            });
             report.comparison = Some(comparison);
         }
         on_step(&report);

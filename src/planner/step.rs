@@ -13,8 +13,8 @@ use std::sync::{Arc, Mutex};
 use futures::future::{BoxFuture, FutureExt, Shared, join_all};
 use serde::Serialize;
 
+use super::event::Emitter;
 pub use super::event::PlanEvent;
-use tokio::sync::mpsc::UnboundedSender;
 
 use super::roles::{CallRecord, ImaginedAction, Proposal, RoleError, Roles, StepContext};
 use crate::domain::{
@@ -169,16 +169,13 @@ impl StepPlan {
 /// Sends events when someone listens, and keeps the call records.
 #[derive(Clone)]
 struct Sink {
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     calls: Arc<Mutex<Vec<CallRecord>>>,
 }
 
 impl Sink {
     fn emit(&self, event: PlanEvent) {
-        if let Some(tx) = &self.events {
-            // A listener that went away does not stop the plan.
-            let _ = tx.send(event);
-        }
+        self.events.emit(event);
     }
 
     fn calls(&self, records: Vec<CallRecord>) {
@@ -209,7 +206,7 @@ pub async fn plan_step(
     roles: &Roles,
     settings: &Settings,
     ctx: &StepContext,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
 ) -> Result<StepPlan, PlanError> {
     let sink = Sink {
         events,
@@ -781,7 +778,7 @@ pub async fn expand_depth(
     ctx: &StepContext,
     plan: &mut StepPlan,
     only: Option<usize>,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
 ) {
     let sink = Sink {
         events,

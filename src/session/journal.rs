@@ -12,7 +12,7 @@ use tokio::task::JoinHandle;
 use super::SessionError;
 use super::mask::Masker;
 use super::meta::SessionMeta;
-use crate::planner::PlanEvent;
+use crate::planner::{PlanEvent, StepEvent};
 
 pub const META_FILE: &str = "session.json";
 pub const EVENTS_FILE: &str = "events.jsonl";
@@ -25,6 +25,10 @@ pub(crate) struct Line<E> {
     pub n: u64,
     /// Milliseconds since the session started.
     pub t_ms: u64,
+    /// The step the event belongs to, as its emitter stamped it. Absent in
+    /// journals written before events were stamped.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub step: Option<u32>,
     /// `shots/<n>.png`, for an `observed` event with a screenshot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shot: Option<String>,
@@ -168,7 +172,13 @@ impl Recorder {
     }
 
     /// Appends one event (and its screenshot); returns its number.
-    pub fn record(&mut self, event: &PlanEvent) -> Result<u64, SessionError> {
+    pub fn record(&mut self, stamped: &StepEvent) -> Result<u64, SessionError> {
+        self.record_at(stamped.step, &stamped.event)
+    }
+
+    /// Appends `event` as step `step`'s (and its screenshot); returns its
+    /// number.
+    pub fn record_at(&mut self, step: u32, event: &PlanEvent) -> Result<u64, SessionError> {
         let n = self.n + 1;
         let mut value = serde_json::to_value(event)?;
         let mut shot = None;
@@ -210,6 +220,7 @@ impl Recorder {
         let line = Line {
             n,
             t_ms: self.started.elapsed().as_millis() as u64,
+            step: Some(step),
             shot,
             som_shot,
             event: value,
@@ -230,7 +241,7 @@ impl Recorder {
 /// events are then dropped, and the run goes on).
 pub fn spawn_recorder(
     recorder: Recorder,
-    rx: UnboundedReceiver<PlanEvent>,
+    rx: UnboundedReceiver<StepEvent>,
 ) -> JoinHandle<Result<Recorder, SessionError>> {
     spawn_recorder_then(recorder, rx, |_| {})
 }
@@ -242,7 +253,7 @@ pub fn spawn_recorder(
 /// replay of the journal prints.
 pub fn spawn_recorder_then(
     mut recorder: Recorder,
-    mut rx: UnboundedReceiver<PlanEvent>,
+    mut rx: UnboundedReceiver<StepEvent>,
     mut then: impl FnMut(&PlanEvent) + Send + 'static,
 ) -> JoinHandle<Result<Recorder, SessionError>> {
     tokio::task::spawn_blocking(move || {
@@ -254,7 +265,7 @@ pub fn spawn_recorder_then(
                 tracing::error!(error = %e, "session recording stopped");
                 failed = Some(e);
             }
-            then(&recorder.masker.mask_event(&event));
+            then(&recorder.masker.mask_event(&event.event));
         }
         match failed {
             Some(e) => Err(e),

@@ -163,6 +163,9 @@ pub struct Appender {
     path: std::path::PathBuf,
     n: u64,
     t_ms: u64,
+    /// The run's last step: what an appended event about the whole run
+    /// (a verdict) is stamped with.
+    last_step: u32,
     masker: Masker,
 }
 
@@ -202,6 +205,7 @@ impl Appender {
             path,
             n,
             t_ms,
+            last_step: session.last_step(),
             masker,
         })
     }
@@ -211,9 +215,16 @@ impl Appender {
     pub fn append(&mut self, event: &PlanEvent) -> Result<u64, SessionError> {
         let mut value = serde_json::to_value(event)?;
         self.masker.scrub_value(&mut value);
+        // A judgement belongs to the step it judges; anything else appended
+        // is about the run, which ended in its last step.
+        let step = match event {
+            PlanEvent::Judged { judgement } => judgement.step,
+            _ => self.last_step,
+        };
         let line = Line {
             n: self.n + 1,
             t_ms: self.t_ms,
+            step: Some(step),
             shot: None,
             som_shot: None,
             event: value,

@@ -13,22 +13,22 @@ use super::judged::{Evidence, best_valued};
 use crate::domain::{Executed, Observation};
 use crate::judge::{Judge, JudgeNames, judge_step};
 use crate::llm::Png;
-use crate::planner::PlanEvent;
+use crate::planner::{PlanEvent, StepEvent};
 
 /// A sender for the run, forwarding to `record`; the handle ends once the
 /// run's senders are gone and every judgement is recorded.
 pub fn judging_tap(
-    record: UnboundedSender<PlanEvent>,
+    record: UnboundedSender<StepEvent>,
     judge: Arc<dyn Judge>,
     names: JudgeNames,
-) -> (UnboundedSender<PlanEvent>, JoinHandle<()>) {
-    let (tx, mut rx) = unbounded_channel::<PlanEvent>();
+) -> (UnboundedSender<StepEvent>, JoinHandle<()>) {
+    let (tx, mut rx) = unbounded_channel::<StepEvent>();
     let handle = tokio::spawn(async move {
         // The last two pages: the one a step planned on and the one after.
         let mut pages: BTreeMap<u32, Observation> = BTreeMap::new();
         let mut pending: Vec<JoinHandle<()>> = Vec::new();
-        while let Some(event) = rx.recv().await {
-            match &event {
+        while let Some(stamped) = rx.recv().await {
+            match &stamped.event {
                 PlanEvent::Observed { step, observation } => {
                     pages.insert(*step, (**observation).clone());
                     while pages.len() > 2 {
@@ -79,8 +79,11 @@ pub fn judging_tap(
                                 &ev.view(&ev.comparison.predicted),
                             )
                             .await;
-                            let _ = out.send(PlanEvent::Judged {
-                                judgement: Box::new(j),
+                            let _ = out.send(StepEvent {
+                                step: j.step,
+                                event: PlanEvent::Judged {
+                                    judgement: Box::new(j),
+                                },
                             });
                         }));
                     }
@@ -88,7 +91,7 @@ pub fn judging_tap(
                 _ => {}
             }
             // A recorder that stopped is the run's concern, not the tap's.
-            let _ = record.send(event);
+            let _ = record.send(stamped);
         }
         for p in pending {
             let _ = p.await;

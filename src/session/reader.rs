@@ -354,6 +354,12 @@ impl Session {
         self.steps.len()
     }
 
+    /// The number of the last step recorded (0 when none is), from the
+    /// index alone.
+    pub fn last_step(&self) -> u32 {
+        self.steps.last().map_or(0, |s| s.step)
+    }
+
     /// Each step's screenshot files (the page it planned on), without
     /// decoding anything.
     pub fn step_shots(&self) -> impl Iterator<Item = (u32, Option<&Path>, Option<&Path>)> + '_ {

@@ -75,7 +75,7 @@ pub async fn resimulate(
             differs: false,
             error: None,
         };
-        match plan_step(roles, settings, &ctx, None).await {
+        match plan_step(roles, settings, &ctx, crate::planner::Emitter::none()).await {
             Ok(plan) => {
                 if let Some((i, by)) = plan.chosen {
                     result.resimulated = Some(plan.candidates[i].action.clone());

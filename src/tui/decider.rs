@@ -13,7 +13,6 @@ use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender};
 use crate::app::Msg;
 use crate::browser::Browser;
 use crate::domain::{Action, ActionEffects};
-use crate::planner::PlanEvent;
 use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, propose, unvalued};
 use crate::planner::expand_depth;
 use crate::planner::resample::resimulate;
@@ -45,7 +44,6 @@ pub enum Order {
 pub struct PersonDecider {
     pub ui: UnboundedSender<Msg>,
     pub orders: UnboundedReceiver<Order>,
-    pub events: UnboundedSender<PlanEvent>,
     /// The run's browser, asked only while the run loop waits for a
     /// decision (it does nothing with the page meanwhile).
     pub browser: Arc<dyn Browser>,
@@ -104,7 +102,7 @@ impl Decider for PersonDecider {
                     None => return quit(),
                 },
             };
-            let events = Some(self.events.clone());
+            let events = point.events.clone();
             match order {
                 Order::Decide { step: s, decision } if s == step => return decision,
                 Order::Assess {

@@ -26,10 +26,10 @@ use tokio::sync::mpsc::{self, UnboundedSender};
 
 use crate::app::{self, Effect, MouseKind, Msg, State};
 use crate::browser::Browser;
-use crate::planner::PlanEvent;
 use crate::planner::Roles;
 use crate::planner::report::RunSummary;
 use crate::planner::run::{RunConfig, run_with};
+use crate::planner::{Emitter, PlanEvent, StepEvent};
 use crate::session::mask::Masker;
 use decider::{Order, PersonDecider};
 use highlight::Highlighter;
@@ -45,7 +45,7 @@ pub struct Inspect {
     pub theme: Theme,
     /// Where every plan event goes as well (the session's recorder), in the
     /// order the inspector receives them.
-    pub record: Option<UnboundedSender<PlanEvent>>,
+    pub record: Option<UnboundedSender<StepEvent>>,
     /// What the inspector shows passes this first (the journal's masker).
     pub masker: Masker,
 }
@@ -63,7 +63,6 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
         masker,
     } = setup;
     let mut tagger = Tagger {
-        step: 0,
         record,
         masker: masker.clone(),
         originals: std::collections::HashMap::new(),
@@ -73,7 +72,7 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
     let size = guard.terminal.size()?;
 
     let (ui_tx, mut ui_rx) = mpsc::unbounded_channel::<Msg>();
-    let (ev_tx, mut ev_rx) = mpsc::unbounded_channel::<PlanEvent>();
+    let (ev_tx, mut ev_rx) = mpsc::unbounded_channel::<StepEvent>();
     let (order_tx, order_rx) = mpsc::unbounded_channel::<Order>();
 
     let stop_input = Arc::new(AtomicBool::new(false));
@@ -84,7 +83,6 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
         let mut decider = PersonDecider {
             ui: ui_tx.clone(),
             orders: order_rx,
-            events: ev_tx.clone(),
             browser: browser.clone(),
         };
         tokio::spawn(async move {
@@ -93,7 +91,7 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
                 &roles,
                 &run,
                 &mut decider,
-                Some(ev_tx),
+                Emitter::new(ev_tx),
                 |_| {},
             )
             .await
@@ -304,11 +302,10 @@ impl Screen {
     }
 }
 
-/// Tags each event with the step it belongs to (the latest observation's)
-/// and passes a copy on to the record; the state gets it masked.
+/// Passes each event on to the record and, masked, to the state with the
+/// step its emitter stamped.
 struct Tagger {
-    step: u32,
-    record: Option<UnboundedSender<PlanEvent>>,
+    record: Option<UnboundedSender<StepEvent>>,
     masker: Masker,
     /// The latest proposal's candidates by (step, index), each as shown
     /// (masked) and as proposed: a person approving `type [5] [********]`
@@ -325,16 +322,15 @@ struct Original {
 }
 
 impl Tagger {
-    fn tag(&mut self, event: PlanEvent) -> Msg {
-        if let PlanEvent::Observed { step: s, .. } = &event {
-            self.step = *s;
-        }
+    fn tag(&mut self, stamped: StepEvent) -> Msg {
+        let step = stamped.step;
         if let Some(record) = &self.record
-            && record.send(event.clone()).is_err()
+            && record.send(stamped.clone()).is_err()
         {
             // The recorder stopped (it logged why); the run goes on.
             self.record = None;
         }
+        let event = stamped.event;
         let shown = self.masker.mask_event(&event);
         if let (
             PlanEvent::Proposed { candidates, .. },
@@ -348,7 +344,7 @@ impl Tagger {
             for (i, (real, masked)) in candidates.iter().zip(masked).enumerate() {
                 if real.action != masked.action {
                     self.originals.insert(
-                        (self.step, i),
+                        (step, i),
                         Original {
                             shown: masked.action.clone(),
                             real: real.action.clone(),
@@ -357,10 +353,7 @@ impl Tagger {
                 }
             }
         }
-        Msg::Plan {
-            step: self.step,
-            event: shown,
-        }
+        Msg::Plan { step, event: shown }
     }
 
     /// A person's decision with a masked candidate action put back as it was
@@ -402,7 +395,7 @@ impl Tagger {
     }
 
     /// Tags every event already waiting, in order, onto `batch`.
-    fn drain(&mut self, events: &mut mpsc::UnboundedReceiver<PlanEvent>, batch: &mut Vec<Msg>) {
+    fn drain(&mut self, events: &mut mpsc::UnboundedReceiver<StepEvent>, batch: &mut Vec<Msg>) {
         while let Ok(event) = events.try_recv() {
             batch.push(self.tag(event));
         }

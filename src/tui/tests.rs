@@ -284,7 +284,6 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
     use crate::session::mask::Masker;
     let masker = Masker::new();
     let mut tagger = super::Tagger {
-        step: 0,
         record: None,
         masker: masker.clone(),
         originals: Default::default(),
@@ -301,7 +300,10 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
     let Msg::Plan {
         event: PlanEvent::Observed { observation, .. },
         ..
-    } = tagger.tag(observed)
+    } = tagger.tag(crate::planner::StepEvent {
+        step: 1,
+        event: observed,
+    })
     else {
         panic!("an observation stays one");
     };
@@ -319,7 +321,10 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
     let Msg::Plan {
         event: PlanEvent::Proposed { candidates, .. },
         ..
-    } = tagger.tag(proposed)
+    } = tagger.tag(crate::planner::StepEvent {
+        step: 1,
+        event: proposed,
+    })
     else {
         panic!("a proposal stays one");
     };
@@ -347,7 +352,6 @@ fn the_inspector_gets_events_masked_and_a_pick_back_unmasked() {
 fn two_candidates_that_mask_alike_are_unmasked_by_their_index() {
     use crate::session::mask::Masker;
     let mut tagger = super::Tagger {
-        step: 0,
         record: None,
         masker: Masker::new(),
         originals: Default::default(),
@@ -361,7 +365,10 @@ fn two_candidates_that_mask_alike_are_unmasked_by_their_index() {
                           "bbox": {"x": 0.0, "y": 0.0, "width": 1.0, "height": 1.0}}]}
     }))
     .expect("an observation event");
-    tagger.tag(observed);
+    tagger.tag(crate::planner::StepEvent {
+        step: 3,
+        event: observed,
+    });
     let typing = |pw: &str| Action::Type {
         id: ElementId(5),
         text: pw.into(),
@@ -378,7 +385,10 @@ fn two_candidates_that_mask_alike_are_unmasked_by_their_index() {
     let Msg::Plan {
         event: PlanEvent::Proposed { candidates, .. },
         ..
-    } = tagger.tag(proposed)
+    } = tagger.tag(crate::planner::StepEvent {
+        step: 3,
+        event: proposed,
+    })
     else {
         panic!("a proposal stays one");
     };

@@ -650,9 +650,9 @@ pub(super) async fn drive_with(
             let parent = args.session_dir.join(planner.name());
             let (dir, events, recorder) =
                 super::replay::start_session(&parent, &meta, shared.masker.for_run(), |_| {})?;
+            let events = dreamscope::planner::Emitter::new(events);
             let summary =
-                agent::run_watched(browser, &shared.roles, &config, watch, Some(events), |_| {})
-                    .await;
+                agent::run_watched(browser, &shared.roles, &config, watch, events, |_| {}).await;
             super::replay::finish_session(recorder).await;
             // The name the summary's JSON uses (`max_steps`, ...).
             result.status = serde_json::to_value(summary.status)

@@ -19,9 +19,8 @@ use std::sync::Arc;
 
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
-use tokio::sync::mpsc::UnboundedSender;
 
-use super::event::PlanEvent;
+use super::event::{Emitter, PlanEvent};
 use super::gate::{Autonomy, GatePolicy};
 use super::roles::{CallRecord, Roles, TaskType};
 use crate::domain::{Action, ActionEffects, Executed, Observation};
@@ -183,7 +182,7 @@ struct Run<'a> {
     roles: &'a Roles,
     task: &'a TreeTask,
     settings: TreeSettings,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
     policy: GatePolicy,
     committed: Committed,
     stats: SearchStats,
@@ -193,18 +192,19 @@ struct Run<'a> {
 }
 
 impl Run<'_> {
+    /// Tree events are stamped with the real trajectory's step: the one
+    /// the current search chooses (committed actions + 1).
     fn emit(&self, event: TreeEvent) {
-        if let Some(tx) = &self.events {
-            // A listener that went away does not stop the run.
-            let _ = tx.send(PlanEvent::Tree { event });
-        }
+        self.stamped().emit(PlanEvent::Tree { event });
+    }
+
+    fn stamped(&self) -> Emitter {
+        self.events.at(self.committed.actions.len() as u32 + 1)
     }
 
     fn record_calls(&mut self, calls: impl IntoIterator<Item = CallRecord>) {
         for call in calls {
-            if let Some(tx) = &self.events {
-                let _ = tx.send(PlanEvent::Call { call: call.clone() });
-            }
+            self.stamped().emit(PlanEvent::Call { call: call.clone() });
             self.calls.push(call);
         }
     }
@@ -308,7 +308,7 @@ pub async fn tree_run(
     roles: &Roles,
     task: &TreeTask,
     settings: TreeSettings,
-    events: Option<UnboundedSender<PlanEvent>>,
+    events: Emitter,
 ) -> TreeOutcome {
     let settings = TreeSettings {
         branching: settings.branching.max(1),
