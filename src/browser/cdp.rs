@@ -6,10 +6,10 @@
 //! DevTools call is bounded by a timeout, and a dead connection turns every
 //! later request into [`BrowserError::Closed`] at once.
 //!
-//! The actor's work is split by what it does: [`start`] launches Chromium,
-//! [`tabs`] keeps the tab list, [`observe`] reads the page, [`act`] executes
-//! an action (with [`input`], [`navigate`] and [`settle`] beneath it), and
-//! [`script`] runs our scripts in the page.
+//! The actor's work is split by what it does: `start` launches Chromium,
+//! `tabs` keeps the tab list, `observe` reads the page, `act` executes
+//! an action (with `input`, `navigate` and `settle` beneath it), and
+//! `script` runs our scripts in the page.
 
 mod act;
 mod input;

@@ -6,7 +6,8 @@
 //! is judged by what the dialog says and by what opened it, as that control
 //! would be judged. An alert decides nothing (the browser accepts it alone).
 
-use super::{GatePolicy, effect_risks, risks, risky_word};
+use super::words::risky_word;
+use super::{GatePolicy, effect_risks, risks};
 use crate::domain::effects::{ActionEffects, FormEffects};
 use crate::domain::{Action, Observation};
 
