@@ -1,14 +1,16 @@
 //! The benchmark: task suites over the sandbox sites and the evaluators that judge a run.
 //!
 //! Pure core: loading a suite reads files, but judging an [`Outcome`] is a pure function.
-//! `selfcheck` is the one adapter here: it runs a task's scripted solution over HTTP to prove
-//! the task and its evaluator right. Running agents on tasks belongs to the callers.
+//! `selfcheck` is an adapter: it runs a task's scripted solution over HTTP to prove
+//! the task and its evaluator right. [`runner`] runs agents on a suite's tasks (browsers,
+//! sessions, models) and is the adapter the command line drives.
 
 pub mod check;
 pub mod evaluate;
 pub mod mind2web;
 pub mod miniwob;
 pub mod report;
+pub mod runner;
 pub mod selfcheck;
 pub mod spec;
 pub mod suite;

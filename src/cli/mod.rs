@@ -18,7 +18,6 @@ mod replay;
 mod run;
 mod sandbox;
 mod scorecard;
-mod task_images;
 mod tree;
 
 use std::path::PathBuf;
