@@ -15,8 +15,9 @@ use tokio::sync::Semaphore;
 use super::config::{
     ANTHROPIC_BASE_URL, DEFAULT_MAX_CONCURRENCY, DEFAULT_MAX_RETRIES, DEFAULT_TIMEOUT,
 };
+use super::gathered::{Answer, Gathered, at_least_one_sample};
 use super::http::{Endpoint, JsonPost, insert_role, secret_value};
-use super::pricing::{Price, known_price};
+use super::pricing::Price;
 use super::retry::{Backoff, RetryPolicy};
 use super::secret::ApiKey;
 use super::{ChatModel, ChatRequest, ChatResponse, LlmError, Message, Part, Speaker, Usage};
@@ -134,25 +135,21 @@ impl ChatModel for Anthropic {
     }
 
     async fn complete_counted(&self, req: &ChatRequest) -> (Result<ChatResponse, LlmError>, u32) {
-        let mut requests = 0;
-        let result = self.gather(req, &mut requests).await;
-        (result, requests)
+        let mut got = Gathered::default();
+        let result = self.gather(req, &mut got).await;
+        (result, got.requests)
     }
 }
 
 impl Anthropic {
-    /// One call's samples; `requests` counts what was sent, also when it fails.
+    /// One call's samples into `got`, which keeps count of the requests
+    /// sent even when the call fails.
     async fn gather(
         &self,
         req: &ChatRequest,
-        requests: &mut u32,
+        got: &mut Gathered,
     ) -> Result<ChatResponse, LlmError> {
-        if req.n == 0 {
-            return Err(LlmError::Config(format!(
-                "{}: asked for 0 samples; n must be at least 1",
-                req.role
-            )));
-        }
+        at_least_one_sample(req)?;
         let started = Instant::now();
         let headers = self.headers(&req.role)?;
         let body = encode_request(&self.config.model, req, self.config.default_max_tokens);
@@ -163,41 +160,8 @@ impl Anthropic {
             (0..req.n).map(|_| self.request(req, &headers, body.clone())),
         )
         .await;
-        let mut choices = Vec::with_capacity(req.n as usize);
-        let mut usage = Usage::default();
-        let mut model = None;
-        let mut first_error = None;
-        for (answer, sent) in answers {
-            *requests += sent;
-            match answer {
-                Ok(p) => {
-                    choices.push(p.text);
-                    usage += p.usage;
-                    model = model.or(p.model);
-                }
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-        // All samples or a visible failure: a silently short answer would skew the planner.
-        if let Some(e) = first_error {
-            return Err(e);
-        }
-        let model = model.unwrap_or_else(|| self.config.model.clone());
-        let price = self
-            .config
-            .price
-            .or_else(|| known_price(&self.config.model))
-            .or_else(|| known_price(&model));
-        Ok(ChatResponse {
-            cost_usd: price.map(|p| p.cost(&usage)),
-            choices,
-            usage,
-            model,
-            requests: *requests,
-            latency: started.elapsed(),
-        })
+        got.add_all(answers)?;
+        Ok(got.respond(&self.config.model, self.config.price, started))
     }
 }
 
@@ -273,6 +237,16 @@ pub struct Parsed {
     pub text: String,
     pub usage: Usage,
     pub model: Option<String>,
+}
+
+impl From<Parsed> for Answer {
+    fn from(p: Parsed) -> Answer {
+        Answer {
+            choices: vec![p.text],
+            usage: p.usage,
+            model: p.model,
+        }
+    }
 }
 
 #[derive(Deserialize)]

@@ -140,23 +140,16 @@ fn canonical_with(
     image_digest: &mut dyn FnMut(&Png) -> String,
 ) -> String {
     let float = |x: Option<f32>| x.map_or(Value::Null, |x| Value::String(canonical_float(x)));
-    let messages: Vec<Value> = request
-        .messages
-        .iter()
-        .map(|m| {
-            let parts: Vec<Value> = m
-                .parts
-                .iter()
-                .map(|p| match p {
-                    Part::Text(t) => json!(["text", t]),
-                    Part::Image { png, detail } => {
-                        json!(["image", image_digest(png), detail_str(*detail)])
-                    }
-                })
-                .collect();
-            json!([speaker_str(m.speaker), parts])
-        })
-        .collect();
+    let messages = messages_as(
+        request,
+        &mut |p| match p {
+            Part::Text(t) => json!(["text", t]),
+            Part::Image { png, detail } => {
+                json!(["image", image_digest(png), detail_str(*detail)])
+            }
+        },
+        |speaker, parts| json!([speaker, parts]),
+    );
     json!([
         HASH_FORMAT,
         request.role,
@@ -169,6 +162,26 @@ fn canonical_with(
         messages,
     ])
     .to_string()
+}
+
+/// The request's messages in order, each `message(speaker, parts)` with its
+/// parts as `part` writes them: the hashed text and the readers' account
+/// differ only there.
+fn messages_as(
+    request: &ChatRequest,
+    part: &mut dyn FnMut(&Part) -> Value,
+    message: fn(&str, Vec<Value>) -> Value,
+) -> Vec<Value> {
+    request
+        .messages
+        .iter()
+        .map(|m| {
+            message(
+                speaker_str(m.speaker),
+                m.parts.iter().map(&mut *part).collect(),
+            )
+        })
+        .collect()
 }
 
 /// The request's key in a cassette: hex SHA-256 of [`canonical_request`].
@@ -186,29 +199,22 @@ pub fn request_summary(
         x.and_then(|x| canonical_float(x).parse::<f64>().ok())
             .map_or(Value::Null, |x| json!(x))
     };
-    let messages: Vec<Value> = request
-        .messages
-        .iter()
-        .map(|m| {
-            let parts: Vec<Value> = m
-                .parts
-                .iter()
-                .map(|p| match p {
-                    Part::Text(t) => {
-                        let preview: String = t.chars().take(PREVIEW_CHARS).collect();
-                        let cut = if preview.len() < t.len() { "…" } else { "" };
-                        json!({"text": format!("{preview}{cut}"), "chars": t.chars().count()})
-                    }
-                    Part::Image { png, detail } => json!({
-                        "image": image_digest(png),
-                        "bytes": png.0.len(),
-                        "detail": detail_str(*detail),
-                    }),
-                })
-                .collect();
-            json!({"speaker": speaker_str(m.speaker), "parts": parts})
-        })
-        .collect();
+    let messages = messages_as(
+        request,
+        &mut |p| match p {
+            Part::Text(t) => {
+                let preview: String = t.chars().take(PREVIEW_CHARS).collect();
+                let cut = if preview.len() < t.len() { "…" } else { "" };
+                json!({"text": format!("{preview}{cut}"), "chars": t.chars().count()})
+            }
+            Part::Image { png, detail } => json!({
+                "image": image_digest(png),
+                "bytes": png.0.len(),
+                "detail": detail_str(*detail),
+            }),
+        },
+        |speaker, parts| json!({"speaker": speaker, "parts": parts}),
+    );
     json!({
         "n": request.n,
         "temperature": float(request.temperature),

@@ -95,9 +95,7 @@ impl JsonPost {
         headers: &HeaderMap,
         body: Bytes,
     ) -> (Result<Bytes, LlmError>, u32) {
-        self.retry
-            .run(fastrand::f64, || self.attempt(role, headers, body.clone()))
-            .await
+        self.send_mapping(role, headers, body, |e| e).await
     }
 
     /// [`JsonPost::send`] for a body with images or typed content parts: an
@@ -110,14 +108,22 @@ impl JsonPost {
         headers: &HeaderMap,
         body: Bytes,
     ) -> (Result<Bytes, LlmError>, u32) {
+        self.send_mapping(role, headers, body, vision_refusal).await
+    }
+
+    /// Sends with retries; each attempt's error passes `on_error` first, so
+    /// what it turns into a final error is not retried.
+    async fn send_mapping(
+        &self,
+        role: &str,
+        headers: &HeaderMap,
+        body: Bytes,
+        on_error: fn(Failure) -> Failure,
+    ) -> (Result<Bytes, LlmError>, u32) {
         self.retry
             .run(fastrand::f64, || {
                 let body = body.clone();
-                async move {
-                    self.attempt(role, headers, body)
-                        .await
-                        .map_err(vision_refusal)
-                }
+                async move { self.attempt(role, headers, body).await.map_err(on_error) }
             })
             .await
     }

@@ -9,6 +9,7 @@
 pub mod anthropic;
 pub mod cassette;
 pub mod config;
+mod gathered;
 mod http;
 pub mod limits;
 pub mod openai;

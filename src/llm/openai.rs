@@ -20,9 +20,10 @@ use tokio::sync::Semaphore;
 use super::config::{
     DEFAULT_MAX_CONCURRENCY, DEFAULT_MAX_RETRIES, DEFAULT_N_SUPPORTED, DEFAULT_TIMEOUT,
 };
+use super::gathered::{Answer, Gathered, at_least_one_sample};
 use super::http::{Endpoint, JsonPost, insert_role, secret_value};
 use super::params::RequestParams;
-use super::pricing::{Price, known_price};
+use super::pricing::Price;
 use super::retry::{Backoff, RetryPolicy};
 use super::secret::ApiKey;
 use super::{
@@ -243,19 +244,7 @@ impl OpenAiCompatible {
             (0..count).map(|_| self.request(req, headers, body.clone(), 1)),
         )
         .await;
-        let mut first_error = None;
-        for (answer, sent) in answers {
-            into.requests += sent;
-            match answer {
-                Ok(parsed) => into.add(parsed),
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            }
-        }
-        // Every sample is accounted for or the call fails visibly; a silently short
-        // answer would skew the planner's frequencies and means.
-        first_error.map_or(Ok(()), Err)
+        into.add_all(answers)
     }
 
     fn body(&self, req: &ChatRequest, n: u32) -> Result<Bytes, LlmError> {
@@ -292,12 +281,7 @@ impl OpenAiCompatible {
         req: &ChatRequest,
         got: &mut Gathered,
     ) -> Result<ChatResponse, LlmError> {
-        if req.n == 0 {
-            return Err(LlmError::Config(format!(
-                "{}: asked for 0 samples; n must be at least 1",
-                req.role
-            )));
-        }
+        at_least_one_sample(req)?;
         let started = Instant::now();
         let headers = self.headers(&req.role)?;
         if req.n > 1 && self.splits_n() {
@@ -330,42 +314,7 @@ impl OpenAiCompatible {
         }
         // A server that gives more than asked would tip the planner's counts.
         got.choices.truncate(req.n as usize);
-        let model = got
-            .model
-            .take()
-            .unwrap_or_else(|| self.config.model.clone());
-        let price = self
-            .config
-            .price
-            .or_else(|| known_price(&self.config.model))
-            .or_else(|| known_price(&model));
-        Ok(ChatResponse {
-            cost_usd: price.map(|p| p.cost(&got.usage)),
-            choices: std::mem::take(&mut got.choices),
-            usage: got.usage,
-            model,
-            requests: got.requests,
-            latency: started.elapsed(),
-        })
-    }
-}
-
-/// What the answers of one call add up to.
-#[derive(Default)]
-struct Gathered {
-    choices: Vec<String>,
-    usage: Usage,
-    model: Option<String>,
-    requests: u32,
-}
-
-impl Gathered {
-    fn add(&mut self, parsed: Parsed) {
-        self.choices.extend(parsed.choices);
-        self.usage += parsed.usage;
-        if self.model.is_none() {
-            self.model = parsed.model;
-        }
+        Ok(got.respond(&self.config.model, self.config.price, started))
     }
 }
 
@@ -450,6 +399,16 @@ pub struct Parsed {
     pub choices: Vec<String>,
     pub usage: Usage,
     pub model: Option<String>,
+}
+
+impl From<Parsed> for Answer {
+    fn from(p: Parsed) -> Answer {
+        Answer {
+            choices: p.choices,
+            usage: p.usage,
+            model: p.model,
+        }
+    }
 }
 
 #[derive(Deserialize)]
