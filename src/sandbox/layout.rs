@@ -12,6 +12,28 @@ macro_rules! html {
 }
 pub(crate) use html;
 
+/// Appends an `<option>` for each `(value, label)`, the one whose value is
+/// `selected` marked so: every `<select>` the sites draw.
+pub fn options<'a>(
+    out: &mut String,
+    choices: impl IntoIterator<Item = (&'a str, &'a str)>,
+    selected: Option<&str>,
+) {
+    for (value, label) in choices {
+        let sel = if Some(value) == selected {
+            " selected"
+        } else {
+            ""
+        };
+        html!(
+            out,
+            r#"<option value="{}"{sel}>{}</option>"#,
+            Esc(value),
+            Esc(label)
+        );
+    }
+}
+
 /// Escape text for HTML element content and quoted attribute values.
 pub fn escape(text: &str) -> String {
     Esc(text).to_string()
@@ -296,6 +318,20 @@ mod tests {
         assert_eq!(p.last_page(), 3);
         assert_eq!(p.range(), 40..45);
         assert_eq!(p.summary(), "Showing 41–45 of 45");
+    }
+
+    #[test]
+    fn options_mark_the_selected_value_and_escape_the_labels() {
+        let mut out = String::new();
+        options(
+            &mut out,
+            [("cars", "Cars & Trucks"), ("bikes", "Bikes")],
+            Some("bikes"),
+        );
+        assert_eq!(
+            out,
+            r#"<option value="cars">Cars &amp; Trucks</option><option value="bikes" selected>Bikes</option>"#
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use super::Filters;
 use super::data::{CATEGORIES, Category, LOCATIONS, Listing, location_name};
-use crate::sandbox::layout::{Esc, Pager, html, money, notice, query};
+use crate::sandbox::layout::{Esc, Pager, html, money, notice, options, query};
 use crate::sandbox::suggest;
 use crate::sandbox::web::{Visitor, account_links};
 
@@ -67,24 +67,13 @@ fn search_box(f: &Filters) -> String {
         suggest::input_attrs("q-suggestions"),
         suggest::list("q-suggestions"),
     );
-    for c in CATEGORIES {
-        let sel = if c.slug == f.category {
-            " selected"
-        } else {
-            ""
-        };
-        html!(
-            out,
-            r#"<option value="{}"{sel}>{}</option>"#,
-            c.slug,
-            Esc(c.name)
-        );
-    }
+    options(
+        &mut out,
+        CATEGORIES.iter().map(|c| (c.slug, c.name)),
+        Some(&f.category),
+    );
     out.push_str(r#"</select><label for="location" class="sr-only">Location</label><select id="location" name="location"><option value="">All locations</option>"#);
-    for (slug, name) in LOCATIONS {
-        let sel = if *slug == f.location { " selected" } else { "" };
-        html!(out, r#"<option value="{slug}"{sel}>{name}</option>"#);
-    }
+    options(&mut out, LOCATIONS.iter().copied(), Some(&f.location));
     out.push_str(r#"</select><button type="submit" class="primary">Search</button></form>"#);
     out
 }
@@ -156,34 +145,20 @@ pub fn results(f: &Filters, items: &[&Listing], pager: &Pager, sorts: &[(&str, &
         Esc(&f.q)
     );
     out.push_str(r#"<label for="f-category">Category</label><select id="f-category" name="category"><option value="">All</option>"#);
-    for c in CATEGORIES {
-        let sel = if c.slug == f.category {
-            " selected"
-        } else {
-            ""
-        };
-        html!(
-            out,
-            r#"<option value="{}"{sel}>{}</option>"#,
-            c.slug,
-            Esc(c.name)
-        );
-    }
+    options(
+        &mut out,
+        CATEGORIES.iter().map(|c| (c.slug, c.name)),
+        Some(&f.category),
+    );
     out.push_str(r#"</select><label for="f-location">Location</label><select id="f-location" name="location"><option value="">All</option>"#);
-    for (slug, name) in LOCATIONS {
-        let sel = if *slug == f.location { " selected" } else { "" };
-        html!(out, r#"<option value="{slug}"{sel}>{name}</option>"#);
-    }
+    options(&mut out, LOCATIONS.iter().copied(), Some(&f.location));
     html!(
         out,
         r#"</select><label for="min_price">Min price ($)</label><input id="min_price" name="min_price" type="number" min="0" step="any" value="{}"><label for="max_price">Max price ($)</label><input id="max_price" name="max_price" type="number" min="0" step="any" value="{}"><label for="f-sort">Sort by</label><select id="f-sort" name="sort">"#,
         dollars(f.min_price),
         dollars(f.max_price)
     );
-    for (k, label) in sorts {
-        let sel = if *k == f.sort { " selected" } else { "" };
-        html!(out, r#"<option value="{k}"{sel}>{label}</option>"#);
-    }
+    options(&mut out, sorts.iter().copied(), Some(&f.sort));
     out.push_str(r#"</select><button type="submit" class="primary">Apply filters</button><a href="/listings">Clear all</a></form></aside><section>"#);
     html!(out, r#"<p class="muted">{}</p>"#, pager.summary());
     if items.is_empty() {
@@ -301,22 +276,11 @@ pub fn post_form(conditions: &[&str]) -> String {
     let mut out = String::from(
         r#"<h1>Post a listing</h1><form method="post" action="/post" class="card form-grid"><label for="title">Title</label><input id="title" name="title" type="text" required maxlength="100"><label for="category">Category</label><select id="category" name="category" required><option value="">Choose a category</option>"#,
     );
-    for c in CATEGORIES {
-        html!(
-            out,
-            r#"<option value="{}">{}</option>"#,
-            c.slug,
-            Esc(c.name)
-        );
-    }
+    options(&mut out, CATEGORIES.iter().map(|c| (c.slug, c.name)), None);
     out.push_str(r#"</select><label for="location">Location</label><select id="location" name="location" required><option value="">Choose a location</option>"#);
-    for (slug, name) in LOCATIONS {
-        html!(out, r#"<option value="{slug}">{name}</option>"#);
-    }
+    options(&mut out, LOCATIONS.iter().copied(), None);
     out.push_str(r#"</select><label for="price">Price ($)</label><input id="price" name="price" type="text" inputmode="decimal" required placeholder="0 for free"><label for="condition">Condition</label><select id="condition" name="condition"><option value="">Not applicable</option>"#);
-    for c in conditions {
-        html!(out, r#"<option value="{c}">{c}</option>"#);
-    }
+    options(&mut out, conditions.iter().map(|c| (*c, *c)), None);
     out.push_str(r#"</select><label for="image_url">Image URL</label><input id="image_url" name="image_url" type="url" placeholder="https://…"><label for="description">Description</label><textarea id="description" name="description" required maxlength="4000"></textarea><div class="full"><button type="submit" class="primary">Publish listing</button></div></form>"#);
     out
 }

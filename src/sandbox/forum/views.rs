@@ -1,7 +1,7 @@
 //! The forum's HTML.
 
 use super::data::{Comment, Post, SUBFORUMS, Subforum};
-use crate::sandbox::layout::{Esc, Pager, html, notice, query};
+use crate::sandbox::layout::{Esc, Pager, html, notice, options, query};
 use crate::sandbox::suggest;
 use crate::sandbox::web::{Visitor, account_links};
 
@@ -277,15 +277,11 @@ pub fn submit_form(chosen: &str) -> String {
     let mut out = String::from(
         r#"<h1>Create a post</h1><form method="post" action="/submit" class="card form-grid"><label for="subforum">Subforum</label><select id="subforum" name="subforum" required><option value="">Choose a subforum</option>"#,
     );
-    for s in SUBFORUMS {
-        let sel = if s.slug == chosen { " selected" } else { "" };
-        html!(
-            out,
-            r#"<option value="{}"{sel}>{}</option>"#,
-            s.slug,
-            Esc(s.name)
-        );
-    }
+    options(
+        &mut out,
+        SUBFORUMS.iter().map(|s| (s.slug, s.name)),
+        Some(chosen),
+    );
     out.push_str(r#"</select><label for="title">Title</label><input id="title" name="title" type="text" required maxlength="200"><label for="body">Text (optional)</label><textarea id="body" name="body" maxlength="20000"></textarea><div class="full"><button type="submit" class="primary">Post</button></div></form>"#);
     out
 }

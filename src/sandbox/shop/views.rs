@@ -2,7 +2,7 @@
 
 use super::catalog::{CATEGORIES, Catalog, Product};
 use super::{CartLine, MAX_QTY, Order, subtotal};
-use crate::sandbox::layout::{Esc, Pager, html, money, notice, query};
+use crate::sandbox::layout::{Esc, Pager, html, money, notice, options, query};
 use crate::sandbox::suggest;
 use crate::sandbox::web::{Fail, Visitor, account_links};
 
@@ -159,10 +159,7 @@ pub fn listing(
         );
     }
     out.push_str(r#"<label for="sort">Sort by</label><select id="sort" name="sort">"#);
-    for (k, label) in sorts(search) {
-        let sel = if *k == sort { " selected" } else { "" };
-        html!(out, r#"<option value="{k}"{sel}>{label}</option>"#);
-    }
+    options(&mut out, sorts(search).copied(), Some(sort));
     out.push_str(r#"</select><button type="submit">Apply</button></form></div>"#);
     if items.is_empty() {
         out.push_str(
