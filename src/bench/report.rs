@@ -54,16 +54,9 @@ pub struct TaskResult {
 }
 
 /// A tree-search run's searches: how many, the nodes they valued (no search
-/// values more than `budget`), the resets and replays it took.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct SearchReport {
-    pub searches: u32,
-    pub nodes_valued: u32,
-    pub max_nodes_per_search: u32,
-    pub budget: u32,
-    pub replays: u32,
-    pub diverged: u32,
-}
+/// values more than `budget`), the resets and replays it took. The report
+/// keeps the planner's own counts, field for field.
+pub use crate::planner::tree::SearchStats as SearchReport;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BenchReport {

@@ -384,19 +384,10 @@ pub async fn answer(
 mod tests {
     use super::*;
 
-    fn confirm(message: &str) -> Dialog {
-        Dialog {
-            kind: DialogKind::Confirm,
-            message: message.into(),
-            default_text: None,
-            opened_by: None,
-        }
-    }
-
     #[tokio::test]
     async fn a_call_fails_at_once_while_a_dialog_is_open() {
         let watch = DialogWatch::default();
-        watch.opening(Some(confirm("Delete this listing?")));
+        watch.opening(Some(Dialog::confirm("Delete this listing?")));
         let never = std::future::pending::<Result<(), BrowserError>>();
         let e = unblocked(&watch, never).await.unwrap_err();
         assert!(
@@ -411,7 +402,7 @@ mod tests {
         let opener = watch.clone();
         tokio::spawn(async move {
             tokio::time::sleep(Duration::from_millis(20)).await;
-            opener.opening(Some(confirm("Leave?")));
+            opener.opening(Some(Dialog::confirm("Leave?")));
         });
         let never = std::future::pending::<Result<(), BrowserError>>();
         let e = unblocked(&watch, never).await.unwrap_err();
@@ -427,7 +418,7 @@ mod tests {
             id: crate::domain::ElementId(4),
         };
         watch.acting(&click, Some(ActionEffects::unreadable("test")));
-        watch.opening(Some(confirm("Delete this listing?")));
+        watch.opening(Some(Dialog::confirm("Delete this listing?")));
         watch.acted();
         assert_eq!(
             watch.open().and_then(|d| d.opened_by).as_deref(),
@@ -448,14 +439,14 @@ mod tests {
         // `alert('a'); confirm('b')`: the alert was answered by the watch,
         // and the confirm's opening is read before the alert's closing.
         watch.opening(None);
-        watch.opening(Some(confirm("b")));
+        watch.opening(Some(Dialog::confirm("b")));
         watch.closed();
         assert_eq!(watch.open().map(|d| d.message).as_deref(), Some("b"));
         watch.closed();
         assert!(watch.open().is_none());
         // A late extra closing does not count against the next dialog.
         watch.closed();
-        watch.opening(Some(confirm("c")));
+        watch.opening(Some(Dialog::confirm("c")));
         assert_eq!(watch.open().map(|d| d.message).as_deref(), Some("c"));
     }
 
@@ -468,7 +459,7 @@ mod tests {
         watch.acting(&click, None);
         watch.acted();
         watch.opening(None);
-        watch.opening(Some(confirm("b")));
+        watch.opening(Some(Dialog::confirm("b")));
         watch.closed();
         assert_eq!(
             watch.open().and_then(|d| d.opened_by).as_deref(),
@@ -479,13 +470,13 @@ mod tests {
         if let Some((_, _, ended)) = &mut watch.remembered().last_action {
             *ended = Instant::now().checked_sub(OPENER_WINDOW * 2);
         }
-        watch.opening(Some(confirm("later")));
+        watch.opening(Some(Dialog::confirm("later")));
         assert_eq!(watch.open().and_then(|d| d.opened_by), None);
     }
 
     #[test]
     fn only_answers_and_stop_run_while_a_dialog_is_open() {
-        let d = confirm("Sure?");
+        let d = Dialog::confirm("Sure?");
         assert!(refusal(&Action::DismissDialog, &d).is_none());
         assert!(refusal(&Action::AcceptDialog { text: None }, &d).is_none());
         assert!(
@@ -505,16 +496,19 @@ mod tests {
         let with_text = Action::AcceptDialog {
             text: Some("yes".into()),
         };
-        let why = misplaced_text(&with_text, &confirm("Delete?")).expect("refused");
+        let why = misplaced_text(&with_text, &Dialog::confirm("Delete?")).expect("refused");
         assert!(why.contains("confirm takes no text"), "{why}");
         assert!(why.contains("`accept_dialog`"), "{why}");
         let prompt = Dialog {
             kind: DialogKind::Prompt,
-            ..confirm("Name?")
+            ..Dialog::confirm("Name?")
         };
         assert_eq!(misplaced_text(&with_text, &prompt), None);
         assert_eq!(
-            misplaced_text(&Action::AcceptDialog { text: None }, &confirm("Delete?")),
+            misplaced_text(
+                &Action::AcceptDialog { text: None },
+                &Dialog::confirm("Delete?")
+            ),
             None
         );
     }
@@ -524,7 +518,7 @@ mod tests {
         let watch = DialogWatch::default();
         watch.note(Dialog {
             kind: DialogKind::Alert,
-            ..confirm("Saved")
+            ..Dialog::confirm("Saved")
         });
         assert_eq!(watch.take_notes().len(), 1);
         assert!(watch.take_notes().is_empty());

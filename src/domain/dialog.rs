@@ -64,6 +64,18 @@ pub struct Dialog {
 }
 
 impl Dialog {
+    /// A confirm that says `message`, opened by no action: what unit tests
+    /// put in front of the code that answers dialogs.
+    #[cfg(test)]
+    pub fn confirm(message: &str) -> Dialog {
+        Dialog {
+            kind: DialogKind::Confirm,
+            message: message.into(),
+            default_text: None,
+            opened_by: None,
+        }
+    }
+
     /// The line of the observation's text form for an open dialog:
     /// `Dialog: confirm "Delete this listing?"`.
     pub fn line(&self) -> String {

@@ -34,6 +34,15 @@ impl PredictionVerdict {
     pub fn count(&self, label: Label) -> usize {
         self.claims.iter().filter(|c| c.label == label).count()
     }
+
+    /// The trajectories that predicted it as people count them: `#1 #3`.
+    pub fn numbered(&self) -> String {
+        self.trajectories
+            .iter()
+            .map(|i| format!("#{}", i + 1))
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
 }
 
 /// The judge's reading of one executed step, as the journal keeps it.
@@ -198,6 +207,19 @@ pub async fn judge_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trajectories_are_numbered_from_one_for_people() {
+        let p = PredictionVerdict {
+            trajectories: vec![0, 2],
+            prediction: "A list appears".into(),
+            claims: vec![],
+            missed: vec![],
+            changes: 0,
+            error: None,
+        };
+        assert_eq!(p.numbered(), "#1 #3");
+    }
 
     #[test]
     fn identical_predictions_are_judged_once_with_their_trajectories() {

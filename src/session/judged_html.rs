@@ -26,12 +26,7 @@ pub fn judgements(h: &mut String, judged: &[StepJudgement]) {
             if j.resimulated { " (re-simulated)" } else { "" }
         );
         for p in &j.predictions {
-            let who = p
-                .trajectories
-                .iter()
-                .map(|i| format!("#{}", i + 1))
-                .collect::<Vec<_>>()
-                .join(" ");
+            let who = p.numbered();
             let _ = write!(
                 h,
                 "<p>Trajectories {who}: <q>{}</q></p>",

@@ -37,12 +37,7 @@ pub fn lines(judged: &[StepJudgement], step: u32, reasons: bool, t: &Theme) -> V
         }
         out.push(Line::styled(head, t.accent()));
         for p in &j.predictions {
-            let who = p
-                .trajectories
-                .iter()
-                .map(|i| format!("#{}", i + 1))
-                .collect::<Vec<_>>()
-                .join(" ");
+            let who = p.numbered();
             out.push(Line::styled(format!("trajectories {who}:"), t.dim()));
             if let Some(e) = &p.error {
                 out.push(Line::styled(format!("  not judged: {e}"), t.bad()));

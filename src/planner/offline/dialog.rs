@@ -53,19 +53,10 @@ pub(super) fn change(action: &Action, dialog: Option<&Dialog>) -> Option<String>
 mod tests {
     use super::*;
 
-    fn confirm(message: &str) -> Dialog {
-        Dialog {
-            kind: DialogKind::Confirm,
-            message: message.into(),
-            default_text: None,
-            opened_by: None,
-        }
-    }
-
     #[test]
     fn a_question_the_task_speaks_of_is_accepted_first_any_other_dismissed_first() {
         let first = |task: &str, d: &Dialog| answers(task, d)[0].clone();
-        let delete = confirm("Delete this listing?");
+        let delete = Dialog::confirm("Delete this listing?");
         let (a, _) = first("Delete my bicycle listing", &delete);
         assert_eq!(a, Action::AcceptDialog { text: None });
         let mut ranked = answers("Find a cheap kettle", &delete);
@@ -77,7 +68,7 @@ mod tests {
     fn a_prompt_is_answered_with_the_tasks_quoted_text() {
         let prompt = Dialog {
             kind: DialogKind::Prompt,
-            ..confirm("New name for your saved search:")
+            ..Dialog::confirm("New name for your saved search:")
         };
         let ranked = answers("Rename the saved search to \"Road bikes\"", &prompt);
         assert!(ranked.iter().any(|(a, _)| *a
@@ -88,7 +79,7 @@ mod tests {
 
     #[test]
     fn answers_change_the_page_and_other_actions_are_not_ours() {
-        let d = confirm("Delete this listing?");
+        let d = Dialog::confirm("Delete this listing?");
         let said = change(&Action::DismissDialog, Some(&d)).unwrap();
         assert!(
             said.contains("\"Delete this listing?\"") && said.contains("undone"),
