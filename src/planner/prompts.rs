@@ -14,184 +14,28 @@
 //! system message comes first, and would end the shared prefix at its first
 //! character.
 
+//!
+//! This module lays the requests out; the templates and their overrides are
+//! in `templates`, the appendix's instructions in `instructions`, and the
+//! words for actions and imagined chains in `wording`.
+
+#[cfg(test)]
+mod fixtures;
+mod instructions;
+mod templates;
+mod wording;
+
 use std::collections::BTreeMap;
 
-use crate::domain::dialog::the_dialog;
-use crate::domain::{Action, ImaginedStep, Observation};
+use crate::domain::{Action, ImaginedStep};
 use crate::llm::{ImageDetail, Message, Part, Png};
 
 use super::roles::{ImaginedAction, StepContext, TaskType, ValueQuery};
 
-/// The template names, which are also the file names (`NAME.txt`) a prompt
-/// directory may override.
-pub const NAMES: [&str; 20] = [
-    "page",
-    "objective",
-    "policy_system",
-    "page_text_only",
-    "page_som",
-    "imagined",
-    "refiner_system",
-    "refiner_user",
-    "world_model_system",
-    "world_model_user",
-    "world_model_dreamer",
-    "reward_system",
-    "reward_user",
-    "rerank_system",
-    "rerank_user",
-    "value_system",
-    "value_user",
-    "describer_element",
-    "describer_change",
-    "explore_query",
-];
-
-/// The built-in text of template `name` (empty for an unknown name).
-pub fn builtin(name: &str) -> &'static str {
-    match name {
-        "policy_system" => include_str!("prompts/policy_system.txt"),
-        "page" => include_str!("prompts/page.txt"),
-        "objective" => include_str!("prompts/objective.txt"),
-        "page_text_only" => include_str!("prompts/page_text_only.txt"),
-        "page_som" => include_str!("prompts/page_som.txt"),
-        "imagined" => include_str!("prompts/imagined.txt"),
-        "refiner_system" => include_str!("prompts/refiner_system.txt"),
-        "refiner_user" => include_str!("prompts/refiner_user.txt"),
-        "world_model_system" => include_str!("prompts/world_model_system.txt"),
-        "world_model_user" => include_str!("prompts/world_model_user.txt"),
-        "world_model_dreamer" => include_str!("prompts/world_model_dreamer.txt"),
-        "reward_system" => include_str!("prompts/reward_system.txt"),
-        "reward_user" => include_str!("prompts/reward_user.txt"),
-        "rerank_system" => include_str!("prompts/rerank_system.txt"),
-        "rerank_user" => include_str!("prompts/rerank_user.txt"),
-        "value_system" => include_str!("prompts/value_system.txt"),
-        "value_user" => include_str!("prompts/value_user.txt"),
-        "describer_element" => include_str!("prompts/describer_element.txt"),
-        "describer_change" => include_str!("prompts/describer_change.txt"),
-        "explore_query" => include_str!("prompts/explore_query.txt"),
-        _ => "",
-    }
-}
-
-#[derive(Debug, Clone, thiserror::Error)]
-pub enum PromptError {
-    #[error("there is no prompt template named `{0}`; the names are {names}", names = NAMES.join(", "))]
-    UnknownName(String),
-    #[error(
-        "prompt template `{name}` uses `{{{{{placeholder}}}}}`, which it does not get; it gets {allowed}"
-    )]
-    UnknownPlaceholder {
-        name: String,
-        placeholder: String,
-        allowed: String,
-    },
-}
-
-/// The placeholders each template is filled with.
-pub fn placeholders(name: &str) -> &'static [&'static str] {
-    match name {
-        "page" => &["observation"],
-        "objective" => &["task", "history"],
-        "imagined" => &["chain"],
-        "refiner_user" => &["candidates"],
-        "world_model_user" => &["chain", "action", "target"],
-        "world_model_dreamer" => &["earlier", "description"],
-        "reward_user" => &["trajectory"],
-        "rerank_user" => &["action", "target"],
-        "value_user" => &["task_type", "response"],
-        "describer_element" => &["action", "element", "url"],
-        "describer_change" => &["action", "element", "url_before", "url_after", "difference"],
-        "explore_query" => &["url", "title", "field"],
-        _ => &[],
-    }
-}
-
-/// One instruction of the paper's appendix, where our default prompt gives
-/// it, and a phrase of ours that carries it. The README's fidelity table
-/// lists these rows and the tests check each phrase in the rendered default
-/// prompt of its role, so neither can drift from the templates unnoticed.
-#[derive(Debug, Clone, Copy)]
-pub struct Instruction {
-    /// `policy`, `imagined`, `refiner`, `world_model`, `dreamer`, `reward` or `rerank`.
-    pub role: &'static str,
-    /// The template that carries it, or the source file for text the code
-    /// writes itself.
-    pub template: &'static str,
-    /// The paper's instruction, paraphrased.
-    pub rule: &'static str,
-    /// Text of the default template that carries it.
-    pub phrase: &'static str,
-}
-
-const fn rule(
-    role: &'static str,
-    template: &'static str,
-    rule: &'static str,
-    phrase: &'static str,
-) -> Instruction {
-    Instruction {
-        role,
-        template,
-        rule,
-        phrase,
-    }
-}
-
-#[rustfmt::skip]
-pub const INSTRUCTIONS: &[Instruction] = &[
-    rule("policy", "policy_system", "the agent's role: a browser agent working for a user", "operates a web browser for a user"),
-    rule("policy", "policy_system", "the element list format, static text with an empty id", "`[] [StaticText] [Free shipping]`"),
-    rule("policy", "policy_system", "the screenshot, the URL and the open tabs are given", "the open tabs"),
-    rule("policy", "policy_system", "the previous actions help track progress", "they tell you how far you have got"),
-    rule("policy", "policy_system", "every action and what it does", "`go_forward`: undo a `go_back`"),
-    rule("policy", "policy_system", "type presses Enter unless told [0]", "Enter is pressed afterwards unless you add a last `[0]`"),
-    rule("policy", "policy_system", "stop [answer], with the answer in the brackets", "put the answer between the brackets"),
-    rule("policy", "policy_system", "stop [N/A] when the objective cannot be achieved", "`stop [N/A]`"),
-    rule("policy", "policy_system", "only an action valid for the current observation", "Issue only an action that is possible on the current page"),
-    rule("policy", "policy_system", "one action at a time", "Issue exactly one action per answer"),
-    rule("policy", "policy_system", "reason step by step, following the examples", "Reason step by step, as the examples below do"),
-    rule("policy", "policy_system", "the fixed lead-in phrase, then the action in a code span", "\"In summary, the next action I will perform is\" followed by the action inside a code span"),
-    rule("policy", "policy_system", "stop once the objective is achieved, nothing after stop", "write nothing after the stop action"),
-    rule("policy", "policy_system", "worked examples (three of our own)", "Example 3"),
-    rule("policy", "policy_system", "ours: a browser dialog holds the page until it is answered", "Until it is answered nothing else on the page can be used"),
-    rule("policy", "policy_system", "ours: accept_dialog [text] presses OK (a prompt's answer), dismiss_dialog presses Cancel", "`dismiss_dialog`: press its Cancel button"),
-    rule("imagined", "imagined", "the imagined next action as a sentence naming operation and element", "one short sentence that says the operation and the element it acts on"),
-    rule("imagined", "imagined", "stay faithful to the imagined page", "Stay faithful to the imagined page"),
-    rule("imagined", "imagined", "do not repeat earlier imagined actions", "Do not repeat an action that was already imagined"),
-    rule("refiner", "refiner_system", "filter the candidates, do not choose the best", "You do not pick the best one. Your job is to filter"),
-    rule("refiner", "refiner_system", "keep every action that could possibly help", "Keep every candidate that could possibly help"),
-    rule("refiner", "refiner_system", "the agent acts over several steps; keep indirect actions", "Some actions look indirect at first sight"),
-    rule("refiner", "refiner_system", "one clearly best and the rest clearly irrelevant: keep only it, sparingly", "every other one is clearly irrelevant may you keep that one alone; do this rarely"),
-    rule("refiner", "refiner_system", "select at least one action", "Always keep at least one candidate"),
-    rule("refiner", "refiner_system", "evaluate each candidate as action: ... rationale: ...", "`action: <the candidate> rationale:"),
-    rule("refiner", "refiner_system", "end with the indices from 0, semicolons, no spaces", "Selected actions: 0;2;3"),
-    rule("world_model", "world_model_system", "predict the effect of the action on the page in the screenshot", "You predict how a web page reacts to an action"),
-    rule("world_model", "world_model_system", "earlier imagined actions and their changes are applied first", "actions already imagined on this page, in order, each with the changes predicted for it"),
-    rule("world_model", "world_model_system", "elements that appear, disappear, change", "which elements appear"),
-    rule("world_model", "world_model_system", "as comprehensive and detailed as possible", "Be as complete and detailed as you can"),
-    rule("world_model", "world_model_system", "ours: answering a dialog closes it, and the page goes on or leaves it undone", "the dialog closes, and the page carries on with what it asked about or leaves it undone"),
-    rule("world_model", "world_model_system", "output only State changes: ...", "Answer with `State changes:` followed by the prediction, and write nothing else"),
-    rule("dreamer", "world_model_dreamer", "Dreamer-7B: the screenshot and one sentence about the action", "Describe what you would see on this page after"),
-    rule("dreamer", "prompts.rs", "Dreamer-7B at H >= 2: the earlier predicted changes too", "These changes already happened to this page"),
-    rule("reward", "reward_system", "judge whether the simulated trajectory succeeds", "Decide whether the simulated steps end with the objective achieved"),
-    rule("reward", "reward_system", "the predicted state is the current page plus all predicted changes", "the current page with all the predicted changes applied in order"),
-    rule("reward", "reward_system", "if not, whether it is on the right track", "whether the simulated steps are on the right track towards success"),
-    rule("reward", "reward_system", "the changes come from a world model and may not be faithful", "the predicted changes come from the agent's world model, not from the real site"),
-    rule("reward", "reward_system", "an action may not even exist on the real site", "may not even exist on the real site"),
-    rule("reward", "reward_system", "unreasonable changes mean probably failure", "when the predicted changes are not plausible for this page, the trajectory most likely fails"),
-    rule("reward", "reward_system", "the answer format", "Status: \"success\" or \"failure\"\nOn the right track to success: \"yes\" or \"no\""),
-    rule("rerank", "rerank_system", "its own prompt: the model cannot predict the future", "you cannot see the future"),
-    rule("rerank", "rerank_system", "judge from the current page and the proposed action alone", "judge from the current page and the proposed action alone"),
-    rule("rerank", "rerank_system", "the reward's answer format", "Status: \"success\" or \"failure\"\nOn the right track to success: \"yes\" or \"no\""),
-    rule("value", "value_system", "tree search: judge the real state after the agent's actions, and the right track", "decide whether the agent is on the right track towards success from here"),
-    rule("value", "value_system", "tree search: an information task succeeds only with a stop carrying the answer", "done only when the agent's last action is a stop whose answer gives the information asked for"),
-    rule("value", "value_system", "tree search: a navigation task by the page reached, not by an answer naming it", "Naming the page in an answer does not count"),
-    rule("value", "value_system", "tree search: a state change only once committed (a form not submitted fails)", "Filling in a form without submitting it is a failure"),
-    rule("value", "prompts.rs", "tree search: the last few screenshots, the current page last", "the pages the agent passed through just before this one"),
-    rule("value", "prompts.rs", "tree search: the task's type given, or read from its wording", "decide from the objective's wording which of the three types"),
-    rule("value", "value_system", "tree search: the reward's answer format", "Status: \"success\" or \"failure\"\nOn the right track to success: \"yes\" or \"no\""),
-];
+pub use self::instructions::{INSTRUCTIONS, Instruction};
+pub use self::templates::{NAMES, PromptError, builtin, placeholders};
+use self::wording::step_description;
+pub use self::wording::{action_description, chain_text, describe_target};
 
 /// Which picture of the page a role gets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -228,55 +72,6 @@ pub struct Prompts {
 }
 
 impl Prompts {
-    /// Built-in templates with some replaced (name → text), each checked for
-    /// placeholders it would not be given.
-    pub fn with_overrides(overrides: BTreeMap<String, String>) -> Result<Prompts, PromptError> {
-        for (name, text) in &overrides {
-            if !NAMES.contains(&name.as_str()) {
-                return Err(PromptError::UnknownName(name.clone()));
-            }
-            let allowed = placeholders(name);
-            let mut rest = text.as_str();
-            while let Some(start) = rest.find("{{") {
-                let after = &rest[start + 2..];
-                let Some(end) = after.find("}}") else { break };
-                let key = after[..end].trim();
-                if !allowed.contains(&key) {
-                    return Err(PromptError::UnknownPlaceholder {
-                        name: name.clone(),
-                        placeholder: key.to_string(),
-                        allowed: if allowed.is_empty() {
-                            "none".into()
-                        } else {
-                            allowed
-                                .iter()
-                                .map(|a| format!("{{{{{a}}}}}"))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        },
-                    });
-                }
-                rest = &after[end + 2..];
-            }
-        }
-        Ok(Prompts { overrides })
-    }
-
-    fn template(&self, name: &str) -> &str {
-        self.overrides
-            .get(name)
-            .map(String::as_str)
-            .unwrap_or_else(|| builtin(name))
-    }
-
-    fn fill(&self, name: &str, values: &[(&str, &str)]) -> String {
-        let mut out = self.template(name).to_string();
-        for (key, value) in values {
-            out = out.replace(&format!("{{{{{key}}}}}"), value);
-        }
-        out
-    }
-
     /// The page as every request of a step begins: URL, tabs, elements.
     pub fn page(&self, ctx: &StepContext) -> String {
         self.fill("page", &[("observation", &ctx.observation.to_string())])
@@ -612,127 +407,13 @@ fn image(png: &Png, detail: ImageDetail) -> Part {
     }
 }
 
-/// `1. click [3] (the button "Add to cart")\n   Predicted change: ...` lines;
-/// an action in words as its sentence.
-pub fn chain_text(chain: &[ImaginedStep], obs: &Observation) -> String {
-    // An unreadable imagined step (shown in the views) tells a model nothing.
-    chain
-        .iter()
-        .filter(|s| s.action.is_some() || s.said.is_some())
-        .enumerate()
-        .map(|(i, s)| {
-            // Only the first step acts on the real page, whose elements
-            // `obs` lists.
-            let target = s
-                .action
-                .as_ref()
-                .filter(|_| i == 0)
-                .and_then(|a| describe_target(a, obs));
-            let action = match target {
-                Some(target) => format!("{} ({target})", s.text()),
-                None => s.text(),
-            };
-            let change = s.change.trim();
-            if change.is_empty() {
-                format!("{}. {action}", i + 1)
-            } else {
-                format!("{}. {action}\n   Predicted change: {change}", i + 1)
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-/// How the Dreamer-7B form words an imagined step: the candidate by its
-/// element on the real page, a later step by the imagined policy's sentence.
-fn step_description(step: &ImaginedStep, obs: &Observation) -> String {
-    match (&step.action, &step.said) {
-        (Some(action), _) => action_description(action, obs),
-        (None, Some(words)) => words.clone(),
-        (None, None) => "an action that could not be read".to_string(),
-    }
-}
-
-/// `the button "Add to cart"` for an action's element.
-pub fn describe_target(action: &Action, obs: &Observation) -> Option<String> {
-    let el = obs.element(action.element()?)?;
-    Some(format!("the {} \"{}\"", el.role, el.name))
-}
-
-/// A referring description of an action, as Dreamer-7B's training data words it.
-pub fn action_description(action: &Action, obs: &Observation) -> String {
-    let target = describe_target(action, obs).unwrap_or_else(|| "the page".into());
-    match action {
-        Action::Click { .. } => format!("clicking on {target}"),
-        Action::Hover { .. } => format!("hovering over {target}"),
-        Action::Type { text, enter, .. } => format!(
-            "typing \"{text}\" into {target}{}",
-            if *enter { " and pressing Enter" } else { "" }
-        ),
-        Action::Select { option, .. } => format!("selecting \"{option}\" in {target}"),
-        Action::Press { keys } => format!("pressing {keys}"),
-        Action::Scroll { direction } => format!("scrolling {}", direction.as_str()),
-        Action::Goto { url } => format!("going to {url}"),
-        Action::GoBack => "going back to the previous page".into(),
-        Action::GoForward => "going forward to the next page".into(),
-        Action::NewTab => "opening a new tab".into(),
-        Action::TabFocus { index } => format!("switching to tab {index}"),
-        Action::CloseTab => "closing the current tab".into(),
-        Action::Stop { .. } => "stopping".into(),
-        Action::AcceptDialog { text: None } => {
-            format!("accepting {}", the_dialog(obs.dialog.as_ref()))
-        }
-        Action::AcceptDialog { text: Some(text) } => {
-            format!(
-                "answering {} with \"{text}\"",
-                the_dialog(obs.dialog.as_ref())
-            )
-        }
-        Action::DismissDialog => format!("dismissing {}", the_dialog(obs.dialog.as_ref())),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
 
+    use super::fixtures::{ctx, rendered};
     use super::*;
-    use crate::domain::{Element, ElementId};
-
-    fn ctx() -> StepContext {
-        StepContext {
-            task: "Buy a red hat".into(),
-            observation: Arc::new(Observation {
-                url: "http://shop/".into(),
-                title: "Shop".into(),
-                elements: vec![Element {
-                    id: Some(ElementId(3)),
-                    role: "button".into(),
-                    name: "Add to cart".into(),
-                    ..Element::default()
-                }],
-                ..Observation::default()
-            }),
-            screenshot: Some(Png(Arc::new(vec![1, 2]))),
-            history: vec!["click [1]".into()],
-            task_images: Arc::from([]),
-        }
-    }
-
-    #[test]
-    fn every_builtin_template_exists_and_fills() {
-        for name in NAMES {
-            assert!(!builtin(name).trim().is_empty(), "{name}");
-        }
-        let p = Prompts::default();
-        let (page, objective) = (p.page(&ctx()), p.objective(&ctx()));
-        assert!(page.contains("[3] [button] [Add to cart]"), "{page}");
-        assert!(
-            objective.contains("OBJECTIVE: Buy a red hat") && objective.contains("1. click [1]"),
-            "{objective}"
-        );
-        assert!(!page.contains("{{") && !objective.contains("{{"));
-    }
+    use crate::domain::ElementId;
 
     #[test]
     fn requests_of_a_role_share_everything_but_their_tail() {
@@ -906,124 +587,6 @@ mod tests {
             m[0].text().trim(),
             "Describe what you would see on this page after clicking on the button \"Add to cart\"."
         );
-    }
-
-    #[test]
-    fn the_dumped_builtins_load_back_as_overrides() {
-        // `dreamscope prompts --dump DIR` then `--prompts DIR` must work.
-        let all = NAMES
-            .iter()
-            .map(|n| (n.to_string(), builtin(n).to_string()))
-            .collect();
-        let p = Prompts::with_overrides(all).unwrap();
-        assert_eq!(
-            p.reward(&ctx(), &[], ImageDetail::Auto),
-            Prompts::default().reward(&ctx(), &[], ImageDetail::Auto)
-        );
-    }
-
-    #[test]
-    fn overrides_are_checked() {
-        let mut o = BTreeMap::new();
-        o.insert(
-            "reward_user".to_string(),
-            "Trajectory: {{trajectory}} for {{task}}".to_string(),
-        );
-        let e = Prompts::with_overrides(o).unwrap_err().to_string();
-        assert!(
-            e.contains("{{task}}") && e.contains("{{trajectory}}"),
-            "{e}"
-        );
-        let mut o = BTreeMap::new();
-        o.insert("nonsense".to_string(), "x".to_string());
-        assert!(Prompts::with_overrides(o).is_err());
-        let mut o = BTreeMap::new();
-        o.insert("reward_user".to_string(), "T: {{trajectory}}".to_string());
-        let p = Prompts::with_overrides(o).unwrap();
-        let m = p.reward(&ctx(), &[], ImageDetail::Auto);
-        assert!(m[0].text().ends_with("T: "), "{}", m[0].text());
-    }
-
-    /// The default request of each role, as one text.
-    fn rendered(role: &str) -> String {
-        let (p, c) = (Prompts::default(), ctx());
-        let click = Action::Click { id: ElementId(3) };
-        let imagined = [ImaginedStep::acting(
-            click.clone(),
-            "The cart shows one item.",
-        )];
-        let m = match role {
-            "policy" => p.policy(&c, &[], ImageDetail::Auto),
-            "imagined" => p.policy(&c, &imagined, ImageDetail::Auto),
-            "refiner" => p.refiner(&c, std::slice::from_ref(&click), ImageDetail::Auto),
-            "world_model" => p.world_model(
-                &c,
-                &imagined,
-                &ImaginedAction::Said("click the 'Checkout' link".into()),
-                ImageDetail::Auto,
-            ),
-            "dreamer" => p.world_model_dreamer(&c, &imagined, "clicking", ImageDetail::Auto),
-            "reward" => p.reward(&c, &imagined, ImageDetail::Auto),
-            "rerank" => p.rerank(&c, &click, ImageDetail::Auto),
-            "value" => p.value(
-                &c,
-                &ValueQuery {
-                    earlier: vec![Png(Arc::new(vec![7]))],
-                    ..ValueQuery::default()
-                },
-                ImageDetail::Auto,
-            ),
-            other => panic!("no role {other}"),
-        };
-        m.iter().map(Message::text).collect::<Vec<_>>().join("\n")
-    }
-
-    #[test]
-    fn each_roles_default_prompt_carries_every_instruction_of_the_appendix() {
-        for i in INSTRUCTIONS {
-            // A phrase the code writes (not a template) names its file.
-            assert!(
-                !NAMES.contains(&i.template) || builtin(i.template).contains(i.phrase),
-                "template {} lacks {:?}",
-                i.template,
-                i.phrase
-            );
-            let text = rendered(i.role);
-            assert!(
-                text.contains(i.phrase),
-                "the {} request lacks \"{}\" ({}):\n{text}",
-                i.role,
-                i.phrase,
-                i.rule
-            );
-        }
-        for role in [
-            "policy",
-            "imagined",
-            "refiner",
-            "world_model",
-            "dreamer",
-            "reward",
-            "rerank",
-            "value",
-        ] {
-            assert!(
-                INSTRUCTIONS.iter().any(|i| i.role == role),
-                "{role} has no instruction listed"
-            );
-        }
-    }
-
-    #[test]
-    fn the_readme_fidelity_table_lists_every_instruction() {
-        let readme = include_str!("../../README.md");
-        for i in INSTRUCTIONS {
-            assert!(
-                readme.contains(i.rule),
-                "README's fidelity table lacks the rule {:?}",
-                i.rule
-            );
-        }
     }
 
     #[test]
