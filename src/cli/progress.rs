@@ -40,3 +40,17 @@ pub fn finish() {
         let _ = writeln!(err);
     }
 }
+
+/// A bench's (or a recorded run's) notes on stderr after the program's name, its per-run
+/// lines above the bar.
+pub struct Stderr;
+
+impl dreamscope::bench::runner::Progress for Stderr {
+    fn note(&self, text: &str) {
+        super::output::errln!("dreamscope: {text}");
+    }
+
+    fn ran(&self, line: &str, done: usize, total: usize) {
+        report(Some(line), done, total, "runs");
+    }
+}

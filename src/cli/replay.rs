@@ -8,7 +8,6 @@ use std::sync::Arc;
 use anyhow::Context as _;
 use clap::Args;
 use tokio::sync::mpsc::UnboundedSender;
-use tokio::task::JoinHandle;
 
 use super::output::{errln, outln};
 use dreamscope::app::{self, replay::Book};
@@ -20,7 +19,7 @@ use dreamscope::planner::tree::record::TreeRecord;
 use dreamscope::planner::{PlanEvent, StepEvent};
 use dreamscope::session::mask::Masker;
 use dreamscope::session::resimulate::resimulate;
-use dreamscope::session::{Recorder, Session, SessionError, SessionMeta};
+use dreamscope::session::{Recorder, Session, SessionMeta};
 use dreamscope::tui::{
     self,
     replay::{Replay, ShotLoader},
@@ -239,10 +238,10 @@ pub fn masker_for(config: &ModelsConfig) -> Masker {
     m
 }
 
+pub use dreamscope::bench::runner::record::RecorderTask;
+
 /// Creates the run's session under `parent` and starts recording; returns
 /// its folder, the sender the run streams into, and the recorder's task.
-pub type RecorderTask = JoinHandle<Result<Recorder, SessionError>>;
-
 /// `then` sees each event after it is on disk.
 pub fn start_session(
     parent: &Path,
@@ -268,11 +267,7 @@ pub fn start_session(
 /// Waits for the recorder to write what the run sent; a failure is reported,
 /// the run's result stands.
 pub async fn finish_session(task: RecorderTask) {
-    match task.await {
-        Ok(Ok(_)) => {}
-        Ok(Err(e)) => errln!("dreamscope: the session is incomplete: {e}"),
-        Err(e) => errln!("dreamscope: the session recorder stopped: {e}"),
-    }
+    dreamscope::bench::runner::record::finish(task, &super::progress::Stderr).await;
 }
 
 /// Reads a step's screenshot file when the step is shown.

@@ -14,8 +14,6 @@ use dreamscope::planner::{Emitter, PlanEvent};
 use dreamscope::planner::{PlannerKind, Roles, Settings};
 use dreamscope::sandbox::SandboxServer;
 use dreamscope::session::mask::Masker;
-use dreamscope::session::meta::utc_stamps;
-use dreamscope::session::{FORMAT_VERSION, SessionMeta};
 
 use super::BrowserArgs;
 use super::output::{errln, outln};
@@ -185,28 +183,9 @@ pub(super) fn run_config(args: &RunArgs, start_url: &str) -> anyhow::Result<RunC
     })
 }
 
-/// What the session records about the run before its first event.
-pub(super) async fn session_meta(
-    autonomy: Autonomy,
-    config: &RunConfig,
-    roles: &Roles,
-    browser: &dyn Browser,
-) -> SessionMeta {
-    SessionMeta {
-        format: FORMAT_VERSION,
-        dreamscope: env!("CARGO_PKG_VERSION").into(),
-        created: utc_stamps(std::time::SystemTime::now()).0,
-        task: config.task.clone(),
-        start_url: config.start_url.clone(),
-        settings: config.settings.into(),
-        max_steps: config.max_steps,
-        autonomy: format!("{autonomy:?}").to_lowercase(),
-        models: (&roles.describe).into(),
-        offline: roles.describe.any_offline(),
-        browser: browser.version().await.ok(),
-        note: None,
-    }
-}
+/// What the session records about the run before its first event: the same for a bench's
+/// runs, so it is the runner's.
+pub(super) use dreamscope::bench::runner::record::session_meta;
 
 pub async fn run_command(args: RunArgs) -> anyhow::Result<ExitCode> {
     if args.planner == PlannerKind::Tree {

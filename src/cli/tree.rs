@@ -2,17 +2,12 @@
 //! `bench`), a recorded run (a session like every planner's), and
 //! `run --planner tree`.
 
-use std::path::{Path, PathBuf};
-
 use clap::Args;
 
 use dreamscope::browser::{Browser as _, CdpBrowser};
 use dreamscope::planner::event::PlanEvent;
 use dreamscope::planner::roles::TaskType;
-use dreamscope::planner::tree::{Resettable, TreeOutcome, TreeSettings, TreeTask, tree_run};
-use dreamscope::planner::{PlannerKind, Roles, Settings};
-use dreamscope::session::SessionMeta;
-use dreamscope::session::mask::Masker;
+use dreamscope::planner::tree::{TreeSettings, TreeTask};
 
 use super::output::{errln, outln};
 
@@ -69,69 +64,11 @@ impl From<TaskKindArg> for TaskType {
     }
 }
 
-/// What the session records about a tree-search run before its first event
-/// (`tree` says its autonomy and allowed domains).
-pub async fn session_meta(
-    tree: &TreeTask,
-    start_url: &str,
-    settings: &TreeSettings,
-    roles: &Roles,
-    browser: &CdpBrowser,
-) -> SessionMeta {
-    let task = tree.intent.as_str();
-    let config = dreamscope::planner::run::RunConfig {
-        task: task.to_string(),
-        start_url: start_url.to_string(),
-        settings: Settings {
-            planner: PlannerKind::Tree,
-            candidates: settings.branching,
-            sims: 0,
-            samples: settings.value_samples,
-            horizon: 0,
-            ..Settings::default()
-        },
-        gate: dreamscope::planner::gate::GatePolicy::for_start(
-            tree.autonomy,
-            start_url,
-            &tree.allowed_domains,
-        ),
-        max_steps: settings.max_steps as u32,
-        task_images: Default::default(),
-    };
-    super::run::session_meta(tree.autonomy, &config, roles, browser).await
-}
-
-/// Where a recorded run's session goes: a new folder under `parent`.
-pub struct SessionPlace<'a> {
-    pub parent: &'a Path,
-    pub meta: &'a SessionMeta,
-    pub masker: Masker,
-}
-
-/// Runs the search on `site` as a session: every search event and model
-/// call is journaled, and the run's summary ends it. `then` sees each
-/// event once it is on disk.
-pub async fn recorded(
-    place: SessionPlace<'_>,
-    site: &dyn Resettable,
-    roles: &Roles,
-    task: &TreeTask,
-    settings: TreeSettings,
-    then: impl FnMut(&PlanEvent) + Send + 'static,
-) -> anyhow::Result<(TreeOutcome, PathBuf)> {
-    let (dir, events, recorder) =
-        super::replay::start_session(place.parent, place.meta, place.masker, then)?;
-    let events = dreamscope::planner::Emitter::new(events);
-    let outcome = tree_run(site, roles, task, settings, events.clone()).await;
-    let mut summary = outcome.summary();
-    summary.session = Some(dir.display().to_string());
-    events
-        .at(summary.steps)
-        .emit(PlanEvent::RunEnded { summary });
-    drop(events);
-    super::replay::finish_session(recorder).await;
-    Ok((outcome, dir))
-}
+/// A tree-search run's session: the same for `run --planner tree` and a bench's runs, so
+/// it is the runner's.
+pub use dreamscope::bench::runner::record::{
+    SessionPlace, recorded_tree, tree_session_meta as session_meta,
+};
 
 /// A line on stderr for what a person watching a tree run wants to see.
 pub fn progress_line(event: &PlanEvent) {
@@ -230,7 +167,7 @@ pub async fn run_command(args: super::run::RunArgs) -> anyhow::Result<std::proce
         }
     };
     let meta = session_meta(&task, &start_url, &settings, &roles, &browser).await;
-    let recorded = recorded(
+    let recorded = recorded_tree(
         SessionPlace {
             parent: &args.session_dir,
             meta: &meta,
@@ -241,6 +178,7 @@ pub async fn run_command(args: super::run::RunArgs) -> anyhow::Result<std::proce
         &task,
         settings,
         progress_line,
+        &super::progress::Stderr,
     )
     .await;
     let _ = browser.close().await;

@@ -15,7 +15,8 @@ use dreamscope::bench::mind2web;
 use dreamscope::bench::runner::{self, mind2web::LiveOptions};
 use dreamscope::planner::gate::Autonomy;
 
-use super::{BenchRunArgs, Printed};
+use super::BenchRunArgs;
+use crate::cli::progress::Stderr;
 
 #[derive(Debug, Clone, Args)]
 pub(super) struct Mind2WebArgs {
@@ -33,12 +34,12 @@ pub(super) fn check(file: &Path) -> anyhow::Result<SuiteCheck> {
 }
 
 pub(super) async fn bench(args: BenchRunArgs, file: &Path) -> anyhow::Result<ExitCode> {
-    let tasks = runner::mind2web::select(file, &super::selection(&args), &Printed)?;
+    let tasks = runner::mind2web::select(file, &super::selection(&args), &Stderr)?;
     let options = LiveOptions {
         autonomy: args.mind2web.autonomy,
         allow_domains: args.mind2web.allow_domains.clone(),
     };
     let (bench, models) = super::prepare(&args)?;
-    let results = runner::mind2web::run(&bench, &tasks, &options, &Printed).await?;
+    let results = runner::mind2web::run(&bench, &tasks, &options, &Stderr).await?;
     super::finish(&args, models, results)
 }

@@ -11,7 +11,8 @@ use dreamscope::bench::SuiteCheck;
 use dreamscope::bench::miniwob;
 use dreamscope::bench::runner::{self, miniwob::EpisodeOptions};
 
-use super::{BenchRunArgs, Printed};
+use super::BenchRunArgs;
+use crate::cli::progress::Stderr;
 
 #[derive(Debug, Clone, Args)]
 pub(super) struct MiniwobArgs {
@@ -40,8 +41,8 @@ pub(super) async fn bench(args: BenchRunArgs, dir: &Path) -> anyhow::Result<Exit
         seed: opts.seed,
         episode_time: opts.episode_time,
     };
-    let selected = runner::miniwob::select(dir, &options, &super::selection(&args), &Printed)?;
+    let selected = runner::miniwob::select(dir, &options, &super::selection(&args), &Stderr)?;
     let (bench, models) = super::prepare(&args)?;
-    let results = runner::miniwob::run(&bench, &selected, &options, &Printed).await?;
+    let results = runner::miniwob::run(&bench, &selected, &options, &Stderr).await?;
     super::finish(&args, models, results)
 }

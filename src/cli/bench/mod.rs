@@ -15,11 +15,12 @@ use anyhow::Context as _;
 use clap::{Args, Subcommand};
 
 use dreamscope::bench::report::{self, BenchReport, TaskResult};
-use dreamscope::bench::runner::{self, Bench, Planner, Progress, RunSettings, Selection};
+use dreamscope::bench::runner::{self, Bench, Planner, RunSettings, Selection};
 use dreamscope::bench::{Suite, SuiteCheck, SuiteKind, SuiteSpec};
 use dreamscope::planner::prompts::Prompts;
 
 use super::BrowserArgs;
+use super::progress::Stderr;
 
 mod mind2web;
 mod miniwob;
@@ -247,19 +248,6 @@ fn finish(
     Ok(ExitCode::SUCCESS)
 }
 
-/// The runner's notes on stderr, its per-run lines above the progress bar.
-struct Printed;
-
-impl Progress for Printed {
-    fn note(&self, text: &str) {
-        errln!("dreamscope: {text}");
-    }
-
-    fn ran(&self, line: &str, done: usize, total: usize) {
-        super::progress::report(Some(line), done, total, "runs");
-    }
-}
-
 async fn bench(args: BenchRunArgs) -> anyhow::Result<ExitCode> {
     let spec = args.suite.clone().unwrap_or_else(SuiteSpec::builtin);
     let suite = match (spec.kind, &spec.path) {
@@ -283,6 +271,6 @@ async fn bench(args: BenchRunArgs) -> anyhow::Result<ExitCode> {
     let (mut bench, models) = prepare(&args)?;
     // Nothing on the sandbox needs the web.
     bench.options.local_only = true;
-    let results = runner::sandbox::run(Arc::new(bench), &tasks, Arc::new(Printed)).await?;
+    let results = runner::sandbox::run(Arc::new(bench), &tasks, Arc::new(Stderr)).await?;
     finish(&args, models, results)
 }

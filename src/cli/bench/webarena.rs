@@ -14,7 +14,8 @@ use dreamscope::bench::SuiteKind;
 use dreamscope::bench::runner::{self, webarena::Deployment};
 use dreamscope::bench::webarena::{self, Flavor, LoadOptions, SiteMap};
 
-use super::{BenchRunArgs, Printed};
+use super::BenchRunArgs;
+use crate::cli::progress::Stderr;
 
 #[derive(Debug, Clone, Default, Args)]
 pub(super) struct WebArenaArgs {
@@ -87,7 +88,7 @@ pub(super) async fn bench(
 ) -> anyhow::Result<ExitCode> {
     let flavor = flavor(kind)?;
     let load = args.webarena.load_options()?;
-    let tasks = runner::webarena::select(path, flavor, &load, &super::selection(&args), &Printed)?;
+    let tasks = runner::webarena::select(path, flavor, &load, &super::selection(&args), &Stderr)?;
     let (bench, models) = super::prepare(&args)?;
     let deployment = Deployment::of(
         flavor,
@@ -96,6 +97,6 @@ pub(super) async fn bench(
         args.webarena.reset_command.clone(),
         args.webarena.shop_admin.clone(),
     );
-    let results = runner::webarena::run(&bench, &deployment, &tasks, &Printed).await?;
+    let results = runner::webarena::run(&bench, &deployment, &tasks, &Stderr).await?;
     super::finish(&args, models, results)
 }
