@@ -12,6 +12,7 @@ use dreamscope::domain::{Action, DecidedBy, Element, ElementId, Observation, Tra
 use dreamscope::llm::Png;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::planner::decide::{Decider, Decision, DecisionPoint};
+use dreamscope::planner::event::FailureCause;
 use dreamscope::planner::gate::{Autonomy, GatePolicy, GateVerdict};
 use dreamscope::planner::run::{RunConfig, RunStatus, run, run_with};
 use dreamscope::planner::{Emitter, StepEvent};
@@ -479,9 +480,63 @@ async fn a_failed_world_model_call_is_shown_failed_and_the_step_completes() {
     );
     let mut failed = false;
     while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
-        failed |= matches!(e, PlanEvent::Failed { candidate: 1, .. });
+        failed |= matches!(
+            e,
+            PlanEvent::Failed {
+                candidate: 1,
+                cause: FailureCause::Predict,
+                ..
+            }
+        );
     }
-    assert!(failed, "the failure is an event");
+    assert!(
+        failed,
+        "the failure is an event that names the world model's call"
+    );
+}
+
+#[tokio::test]
+async fn a_failed_reward_call_fails_the_trajectories_it_was_scoring_by_that_cause() {
+    let full = ScriptedServer::start(script()).await.unwrap();
+    let down = ScriptedServer::start(
+        Script::new().rule(Rule::role("reward").status(500, "reward model down")),
+    )
+    .await
+    .unwrap();
+    let mut r = roles(&full);
+    r.reward = roles(&down).reward;
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    let plan = plan_step(&r, &Settings::default(), &ctx(), Emitter::new(tx))
+        .await
+        .unwrap();
+    let trajectories: Vec<_> = plan
+        .candidates
+        .iter()
+        .flat_map(|c| &c.trajectories)
+        .collect();
+    assert!(!trajectories.is_empty());
+    assert!(
+        trajectories
+            .iter()
+            .all(|t| t.state == TrajectoryState::Failed)
+    );
+    let mut failed = Vec::new();
+    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
+        if let PlanEvent::Failed {
+            trajectory,
+            error,
+            cause,
+            ..
+        } = e
+        {
+            failed.push((trajectory.is_some(), cause, error.contains("500")));
+        }
+    }
+    assert_eq!(
+        failed,
+        vec![(true, FailureCause::Score, true); trajectories.len()],
+        "one event per trajectory, each naming the reward's call and keeping its message"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread")]

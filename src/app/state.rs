@@ -424,6 +424,7 @@ impl State {
                 candidate,
                 trajectory,
                 error,
+                ..
             } => {
                 let sims = self.config.settings.sims.max(1) as usize;
                 let failed = |t: &mut Trajectory| {

@@ -11,6 +11,10 @@ use super::report::{Comparison, RunSummary, StepReport};
 use super::roles::CallRecord;
 use crate::domain::{Action, Candidate, DecidedBy, ImaginedStep, Observation, ScoreSample};
 
+mod cause;
+
+pub use cause::{ErrorStage, FailureCause};
+
 /// What a step reports as it goes; the inspector and the journal consume it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -36,10 +40,14 @@ pub enum PlanEvent {
         trajectory: Option<usize>,
         samples: Vec<ScoreSample>,
     },
+    /// A candidate's (trajectory `None`) or a trajectory's model call
+    /// failed: which call, and its message.
     Failed {
         candidate: usize,
         trajectory: Option<usize>,
         error: String,
+        #[serde(default)]
+        cause: FailureCause,
     },
     Call {
         call: CallRecord,
@@ -50,8 +58,9 @@ pub enum PlanEvent {
         decided_by: DecidedBy,
         value: Option<f64>,
     },
+    /// A stage went on without what failed; a notice, not a failed step.
     Error {
-        stage: String,
+        stage: ErrorStage,
         message: String,
     },
     /// The run loop observed the page step `step` plans on. The screenshot is

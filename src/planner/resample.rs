@@ -4,7 +4,7 @@
 
 use futures::future::join_all;
 
-use super::event::{Emitter, PlanEvent};
+use super::event::{Emitter, ErrorStage, PlanEvent};
 use super::roles::{Roles, StepContext};
 use super::step::StepPlan;
 use crate::domain::{ScoreSample, TrajectoryState, UnreadableRewards, choose};
@@ -49,7 +49,7 @@ pub async fn resimulate(
                     Err(e) => {
                         // The earlier samples still stand; only this call failed.
                         events.emit(PlanEvent::Error {
-                            stage: "resimulate".into(),
+                            stage: ErrorStage::Resimulate,
                             message: format!("candidate {i}, trajectory {t}: {e}"),
                         });
                         // The failed call is recorded with its error.

@@ -13,8 +13,8 @@ use std::sync::{Arc, Mutex};
 use futures::future::{BoxFuture, FutureExt, Shared, join_all};
 use serde::Serialize;
 
-use super::event::Emitter;
 pub use super::event::PlanEvent;
+use super::event::{Emitter, ErrorStage, FailureCause};
 
 use super::roles::{CallRecord, ImaginedAction, Proposal, RoleError, Roles, StepContext};
 use crate::domain::{
@@ -349,7 +349,7 @@ async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], 
         Err(e) => {
             sink.failed(&e);
             sink.emit(PlanEvent::Error {
-                stage: "refine".into(),
+                stage: ErrorStage::Refine,
                 message: format!("{e}; keeping every candidate"),
             });
         }
@@ -458,6 +458,7 @@ async fn simulate_candidate(
                 candidate,
                 trajectory: None,
                 error: e.to_string(),
+                cause: FailureCause::Predict,
             });
             return (0..sims)
                 .map(|_| Trajectory {
@@ -571,7 +572,13 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
             Err(e) => {
                 sim.sink.failed(&e);
                 for (t, trajectory) in &mut group {
-                    fail(trajectory, sim.candidate, *t, e.to_string(), sim.sink);
+                    fail(
+                        sim,
+                        *t,
+                        trajectory,
+                        FailureCause::ImagineNext,
+                        e.to_string(),
+                    );
                 }
                 return group;
             }
@@ -591,7 +598,7 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
                     // so the views show where imagining stopped; the
                     // trajectory is still scored on what it has.
                     sim.sink.emit(PlanEvent::Error {
-                        stage: "imagine".into(),
+                        stage: ErrorStage::Imagine,
                         message: format!(
                             "candidate {}, trajectory {t}: unreadable imagined action",
                             sim.candidate
@@ -653,7 +660,7 @@ async fn imagine(
             Err(e) => {
                 sim.sink.failed(&e);
                 for (t, trajectory) in &mut members {
-                    fail(trajectory, sim.candidate, *t, e.to_string(), sim.sink);
+                    fail(sim, *t, trajectory, FailureCause::Predict, e.to_string());
                 }
                 return members;
             }
@@ -687,11 +694,13 @@ async fn score_group(sim: Sim<'_>, mut group: Group) -> Group {
     group
 }
 
-fn fail(trajectory: &mut Trajectory, candidate: usize, t: usize, error: String, sink: &Sink) {
-    sink.emit(PlanEvent::Failed {
-        candidate,
+/// Marks a trajectory failed by `cause`, and says so.
+fn fail(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory, cause: FailureCause, error: String) {
+    sim.sink.emit(PlanEvent::Failed {
+        candidate: sim.candidate,
         trajectory: Some(t),
         error: error.clone(),
+        cause,
     });
     trajectory.state = TrajectoryState::Failed;
     trajectory.error = Some(error);
@@ -720,7 +729,7 @@ async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
             trajectory.samples = s;
             trajectory.state = TrajectoryState::Scored;
         }
-        Err(e) => fail(trajectory, sim.candidate, t, e, sim.sink),
+        Err(e) => fail(sim, t, trajectory, FailureCause::Score, e),
     }
 }
 
@@ -764,6 +773,7 @@ async fn rerank(
                     candidate: i,
                     trajectory: None,
                     error: e.to_string(),
+                    cause: FailureCause::Rerank,
                 });
             }
         }

@@ -286,7 +286,7 @@ impl Masker {
             }
             Some(other) => other,
             None => PlanEvent::Error {
-                stage: "mask".into(),
+                stage: crate::planner::event::ErrorStage::Mask,
                 message: "an event could not be masked and is not shown".into(),
             },
         }
