@@ -499,7 +499,7 @@ fn bad_sessions_exit_2_with_a_message_and_nothing_is_overwritten() {
     let good_meta = std::fs::read_to_string(&meta_path).unwrap();
     std::fs::write(
         &meta_path,
-        good_meta.replace("\"format\": 1", "\"format\": 99"),
+        good_meta.replace("\"format\": 2", "\"format\": 99"),
     )
     .unwrap();
     assert_exit_2(&replay(&dir), "format 99");
@@ -979,10 +979,26 @@ fn a_session_folder_taken_in_the_same_second_keeps_the_runs_masker() {
             masker.add_secret(KEY);
             let recorder = Recorder::create_in(tmp.path(), &meta, masker).unwrap();
             let dir = recorder.dir().to_path_buf();
-            (dir.file_name()? == std::ffi::OsStr::new(&format!("{name}-2"))).then_some(dir)
+            (dir.file_name()? == std::ffi::OsStr::new(&format!("{name}-2"))).then_some(recorder)
         })
         .expect("a folder name taken in the same second");
+    // The journal of that folder is scrubbed by the same masker.
+    let mut recorder = second;
+    recorder
+        .record_at(
+            1,
+            &PlanEvent::Error {
+                stage: "policy".into(),
+                message: format!("the server refused the key {KEY}"),
+            },
+        )
+        .unwrap();
+    let second = recorder.dir().to_path_buf();
+    drop(recorder);
     let written = std::fs::read_to_string(second.join("session.json")).unwrap();
     assert!(!written.contains(KEY), "{written}");
     assert!(written.contains("Use the key ******** here"), "{written}");
+    let journal = std::fs::read_to_string(second.join("events.jsonl")).unwrap();
+    assert!(!journal.contains(KEY), "{journal}");
+    assert!(journal.contains("refused the key ********"), "{journal}");
 }

@@ -6,7 +6,7 @@
 use std::ops::Range;
 
 use crate::domain::Screenshot;
-use crate::planner::PlanEvent;
+use crate::planner::{PlanEvent, StepEvent};
 
 use super::state::{Config, Overlay, ReplayCursor, State};
 
@@ -33,11 +33,12 @@ pub trait Journal: Send {
     }
     /// Each `observed` event's index and page step, in order.
     fn pages(&self) -> Vec<(usize, u32)>;
-    /// The events of `range` with their indices; with `carried`, only those
-    /// whose kind is not in [`STEP_LOCAL`], and a step's report may come
-    /// without its candidates, gate verdict and comparison (no state that
-    /// outlives the step reads them). Events that cannot be read are left out.
-    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, PlanEvent)>;
+    /// The events of `range` with their indices and steps; with `carried`,
+    /// only those whose kind is not in [`STEP_LOCAL`], and a step's report
+    /// may come without its candidates, gate verdict and comparison (no
+    /// state that outlives the step reads them). Events that cannot be read
+    /// are left out.
+    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, StepEvent)>;
 }
 
 /// The kind name an event is journaled under.
@@ -49,7 +50,7 @@ pub fn kind_of(event: &PlanEvent) -> String {
 }
 
 /// Events in memory (tests, and sessions already decoded).
-impl Journal for Vec<PlanEvent> {
+impl Journal for Vec<StepEvent> {
     fn len(&self) -> usize {
         Vec::len(self)
     }
@@ -57,18 +58,17 @@ impl Journal for Vec<PlanEvent> {
     fn pages(&self) -> Vec<(usize, u32)> {
         self.iter()
             .enumerate()
-            .filter_map(|(i, e)| match e {
-                PlanEvent::Observed { step, .. } => Some((i, *step)),
-                _ => None,
-            })
+            .filter(|(_, e)| matches!(e.event, PlanEvent::Observed { .. }))
+            .map(|(i, e)| (i, e.step))
             .collect()
     }
 
-    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, PlanEvent)> {
+    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, StepEvent)> {
         range
             .filter_map(|i| {
                 let e = self.get(i)?;
-                (!carried || !STEP_LOCAL.contains(&kind_of(e).as_str())).then(|| (i, e.clone()))
+                (!carried || !STEP_LOCAL.contains(&kind_of(&e.event).as_str()))
+                    .then(|| (i, e.clone()))
             })
             .collect()
     }
@@ -165,14 +165,6 @@ impl Book {
             .unwrap_or(0)
     }
 
-    /// The step tag of event `i`: the step of the latest page at or before it.
-    fn tag_at(&self, i: usize) -> u32 {
-        match self.pages.partition_point(|(p, _)| *p <= i) {
-            0 => 0,
-            k => self.pages[k - 1].1,
-        }
-    }
-
     /// The state at the end of `step`: every event up to its last one, with
     /// `screenshot` put into that step's latest observation (the journal
     /// keeps screenshots beside it). The view settings of `previous` carry
@@ -215,21 +207,16 @@ impl Book {
         let events = self.journal.events(start..end, false);
         let shown = events
             .iter()
-            .rposition(|(_, e)| matches!(e, PlanEvent::Observed { step: s, .. } if *s == step));
-        let mut tag = self.tag_at(start);
+            .rposition(|(_, e)| e.step == step && matches!(e.event, PlanEvent::Observed { .. }));
         let mut screenshot = screenshot;
-        for (k, (_, mut event)) in events.into_iter().enumerate() {
-            if let PlanEvent::Observed {
-                step: s,
-                observation,
-            } = &mut event
+        for (k, (_, mut e)) in events.into_iter().enumerate() {
+            if let PlanEvent::Observed { observation, .. } = &mut e.event
+                && Some(k) == shown
+                && observation.screenshot.is_none()
             {
-                tag = *s;
-                if Some(k) == shown && observation.screenshot.is_none() {
-                    observation.screenshot = screenshot.take();
-                }
+                observation.screenshot = screenshot.take();
             }
-            state.apply(tag, event);
+            state.apply(e.step, e.event);
         }
         state.replay = Some(ReplayCursor {
             step,
@@ -259,12 +246,12 @@ impl Book {
     /// the prefix holds no more than a step's.
     fn carry(&self, state: &mut State, range: Range<usize>) {
         let mut page = self.pages.partition_point(|(p, _)| *p < range.start);
-        for (i, event) in self.journal.events(range, true) {
+        for (i, e) in self.journal.events(range, true) {
             while page < self.pages.len() && self.pages[page].0 <= i {
                 state.calls.clear();
                 page += 1;
             }
-            state.apply(self.tag_at(i), event);
+            state.apply(e.step, e.event);
         }
     }
 }
@@ -272,7 +259,7 @@ impl Book {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::app::tests::{config, step_events};
+    use crate::app::tests::{config, stamped_step_events};
     use crate::planner::gate::Autonomy;
 
     /// Showing a step from its prefix (step-local kinds skipped, from a
@@ -280,10 +267,13 @@ mod tests {
     /// to its end gives.
     #[test]
     fn a_step_shown_from_its_prefix_is_the_state_every_event_gives() {
-        let mut events: Vec<PlanEvent> = (1..=70).flat_map(step_events).collect();
-        events.push(PlanEvent::Error {
-            stage: "observe".into(),
-            message: "a notice that outlives its step".into(),
+        let mut events: Vec<StepEvent> = (1..=70).flat_map(stamped_step_events).collect();
+        events.push(StepEvent {
+            step: 70,
+            event: PlanEvent::Error {
+                stage: "observe".into(),
+                message: "a notice that outlives its step".into(),
+            },
         });
         let mut book = Book::new(events.clone());
         let ends: Vec<(u32, usize)> = book.runs.iter().map(|r| (r.step, r.end)).collect();

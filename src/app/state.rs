@@ -14,7 +14,7 @@ use crate::domain::{
 use crate::planner::decide::Proposed;
 use crate::planner::gate::{Autonomy, GatePolicy};
 use crate::planner::report::{Comparison, LlmTotals, RunSummary};
-use crate::planner::{CallRecord, PlanEvent, RoleNames, Settings};
+use crate::planner::{CallRecord, PlanEvent, RoleNames, Settings, StepEvent};
 
 /// What does not change during a run.
 #[derive(Debug, Clone)]
@@ -249,15 +249,11 @@ impl State {
     }
 
     /// A recorded run, replayed into the state it ended in (read-only).
-    pub fn from_events(mut config: Config, events: impl IntoIterator<Item = PlanEvent>) -> State {
+    pub fn from_events(mut config: Config, events: impl IntoIterator<Item = StepEvent>) -> State {
         config.read_only = true;
         let mut state = State::new(config);
-        let mut step = 0;
-        for event in events {
-            if let PlanEvent::Observed { step: s, .. } = &event {
-                step = *s;
-            }
-            state.apply(step, event);
+        for e in events {
+            state.apply(e.step, e.event);
         }
         state
     }
@@ -324,18 +320,17 @@ impl State {
         self.ui.element_scroll = 0;
     }
 
-    /// Applies one event of the run, which the runtime tagged with the step
-    /// it belongs to. Results of an older step are dropped: they arrive when
-    /// the person moved on while calls were still answering.
+    /// Applies one event of the run, stamped with the step it belongs to.
+    /// Results of an older step are dropped: they arrive when the person
+    /// moved on while calls were still answering.
     pub fn apply(&mut self, step: u32, event: PlanEvent) {
         let stale = step < self.step;
         match event {
+            // Stamped with the step it compares (it arrives after the next
+            // step's page).
             PlanEvent::Compared { comparison } => {
-                // It follows the next observation, so it carries the step
-                // after the one it compares.
-                let compared = step.saturating_sub(1).max(1);
-                self.judged.retain(|j| j.step == compared);
-                self.comparison = Some((compared, comparison));
+                self.judged.retain(|j| j.step == step);
+                self.comparison = Some((step, comparison));
             }
             PlanEvent::Judged { judgement } => self.judged.push(*judgement),
             PlanEvent::StepEnded { report } => {

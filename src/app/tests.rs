@@ -134,6 +134,14 @@ pub fn step_events(step: u32) -> Vec<PlanEvent> {
     ]
 }
 
+/// `step_events(step)` stamped with their step, as the run loop sends them.
+pub fn stamped_step_events(step: u32) -> Vec<crate::planner::StepEvent> {
+    step_events(step)
+        .into_iter()
+        .map(|event| crate::planner::StepEvent { step, event })
+        .collect()
+}
+
 pub fn planned(autonomy: Autonomy) -> State {
     let mut state = State::new(config(autonomy));
     for event in step_events(1) {
@@ -547,7 +555,7 @@ fn the_filter_narrows_the_elements_as_it_is_typed() {
 #[test]
 fn a_recorded_run_replays_into_the_same_state() {
     let live = planned(Autonomy::Manual);
-    let replayed = State::from_events(config(Autonomy::Manual), step_events(1));
+    let replayed = State::from_events(config(Autonomy::Manual), stamped_step_events(1));
     assert_eq!(replayed.candidates, live.candidates);
     assert_eq!(replayed.chosen, live.chosen);
     let mut replayed = replayed;
@@ -585,8 +593,8 @@ fn a_click_selects_the_candidate_under_the_mouse() {
 fn three_step_book() -> replay::Book {
     let mut events = Vec::new();
     for step in 1..=3 {
-        let mut step_events = step_events(step);
-        if let PlanEvent::Observed { observation, .. } = &mut step_events[0] {
+        let mut step_events = stamped_step_events(step);
+        if let PlanEvent::Observed { observation, .. } = &mut step_events[0].event {
             observation.title = format!("Page of step {step}");
         }
         events.extend(step_events);
@@ -686,7 +694,7 @@ fn stepping_is_refused_with_a_notice_in_a_live_run() {
 
 #[test]
 fn a_long_replay_shows_the_same_state_from_a_checkpoint_as_from_the_start() {
-    let events: Vec<PlanEvent> = (1..=100).flat_map(step_events).collect();
+    let events: Vec<_> = (1..=100).flat_map(stamped_step_events).collect();
     let fresh = |step| {
         let mut book = replay::Book::new(events.clone());
         book.state_at(config(Autonomy::Manual), step, None, None)

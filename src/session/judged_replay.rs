@@ -7,7 +7,7 @@ use std::ops::Range;
 
 use super::reader::Session;
 use crate::app::replay::Journal;
-use crate::planner::PlanEvent;
+use crate::planner::StepEvent;
 
 pub struct JudgedBeside {
     session: Session,
@@ -18,33 +18,25 @@ pub struct JudgedBeside {
 impl JudgedBeside {
     pub fn new(session: Session) -> JudgedBeside {
         let heads = session.heads();
-        let judged: Vec<(usize, u32)> = session
-            .decode_with(0..heads.len(), |h| &*h.kind == "judged")
-            .into_iter()
-            .enumerate()
-            .filter_map(|(i, e)| match e?.event {
-                PlanEvent::Judged { judgement } => Some((i, judgement.step)),
-                _ => None,
-            })
-            .collect();
+        let of_kind = |kind: &str| -> Vec<(usize, u32)> {
+            heads
+                .iter()
+                .enumerate()
+                .filter(|(_, h)| &*h.kind == kind)
+                .map(|(i, h)| (i, h.step))
+                .collect()
+        };
+        // A judgement's step is the step it judges, a comparison's the step
+        // it compares.
+        let judged = of_kind("judged");
         if judged.is_empty() {
             let order = (0..heads.len()).collect();
             return JudgedBeside { session, order };
         }
-        // Each comparison is of the step whose record follows it.
-        let mut compared_at: Vec<(u32, usize)> = Vec::new();
-        let mut pending = None;
-        for (i, h) in heads.iter().enumerate() {
-            match &*h.kind {
-                "compared" => pending = Some(i),
-                "step_ended" => {
-                    if let (Some(c), Some(step)) = (pending.take(), h.step) {
-                        compared_at.push((step, c));
-                    }
-                }
-                _ => {}
-            }
-        }
+        let compared_at: Vec<(u32, usize)> = of_kind("compared")
+            .into_iter()
+            .map(|(i, s)| (s, i))
+            .collect();
         let mut after: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
         let mut orphans = Vec::new();
         for (i, step) in &judged {
@@ -89,13 +81,12 @@ impl Journal for JudgedBeside {
             .enumerate()
             .filter_map(|(v, &i)| {
                 let h = &heads[i];
-                (&*h.kind == "observed").then_some(())?;
-                Some((v, h.step?))
+                (&*h.kind == "observed").then_some((v, h.step))
             })
             .collect()
     }
 
-    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, PlanEvent)> {
+    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, StepEvent)> {
         let range = range.start.min(self.order.len())..range.end.min(self.order.len());
         let mut out = Vec::new();
         // Contiguous runs of real lines are decoded together.

@@ -5,9 +5,17 @@ use serde::{Deserialize, Serialize};
 use crate::domain::UnreadableRewards;
 use crate::planner::{PlannerKind, RoleNames, Settings};
 
-/// The journal format this build writes and reads. Bump it when a field's
-/// meaning changes or a reader of the previous format could misread a file.
-pub const FORMAT_VERSION: u32 = 1;
+/// The journal format this build writes; it reads this one and every one
+/// before it. Bump it when a field's meaning changes or a reader of the
+/// previous format could misread a file.
+///
+/// 2: every journal line has the `step` its event belongs to, as the event's
+/// emitter stamped it. Format 1 had none: its reader inferred each line's
+/// step from the order of the lines.
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The oldest journal format this build still reads.
+pub const OLDEST_FORMAT: u32 = 1;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SessionMeta {

@@ -48,7 +48,7 @@ pub enum SessionError {
     #[error("{path} is corrupt: {reason}")]
     Corrupt { path: PathBuf, reason: String },
     #[error(
-        "{path} has session format {found}, this dreamscope reads format {supported}: use a dreamscope that matches the session"
+        "{path} has session format {found}, this dreamscope reads formats 1 to {supported}: use a dreamscope that matches the session"
     )]
     UnknownVersion {
         path: PathBuf,

@@ -5,8 +5,14 @@
 //! decoding all of it took longer than a person waits for the inspector.
 //! The index keeps each line's byte range; a step's events are decoded when
 //! they are asked for.
+//!
+//! Each line belongs to a step. Format 2 writes it on the line, as the
+//! event's emitter stamped it; a format-1 journal has none, and one function
+//! ([`infer_steps_of_format_1`]) infers them from the order of its lines.
+//! Everything after that reads the steps alone.
 
 use std::borrow::Cow;
+use std::collections::BTreeMap;
 use std::io::{Read as _, Seek as _};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -15,22 +21,33 @@ use serde::Deserialize;
 
 use super::SessionError;
 use super::journal::{EVENTS_FILE, Line, META_FILE, SHOTS_DIR};
-use super::meta::{FORMAT_VERSION, SessionMeta};
+use super::meta::{FORMAT_VERSION, OLDEST_FORMAT, SessionMeta};
 use crate::domain::{Executed, Observation};
-use crate::planner::PlanEvent;
 use crate::planner::decide::Decision;
 use crate::planner::report::{Comparison, RunSummary, StepReport};
+use crate::planner::{PlanEvent, StepEvent};
 
-/// One recorded event with its number, time and screenshot.
+/// One recorded event with its number, time, step and screenshot.
 #[derive(Debug, Clone)]
 pub struct Entry {
     pub n: u64,
     pub t_ms: u64,
+    /// The step the event belongs to (see [`StepEvent`]).
+    pub step: u32,
     /// The screenshot file, for an `observed` event that has one.
     pub shot: Option<PathBuf>,
     /// The Set-of-Mark screenshot file, when the run planned on one.
     pub som_shot: Option<PathBuf>,
     pub event: PlanEvent,
+}
+
+impl From<Entry> for StepEvent {
+    fn from(e: Entry) -> StepEvent {
+        StepEvent {
+            step: e.step,
+            event: e.event,
+        }
+    }
 }
 
 /// The journal's last line was cut short (the run was killed while writing
@@ -66,8 +83,15 @@ pub struct LineHead {
     /// The event's `kind` as written: kinds this build does not know are
     /// indexed like any other and skipped when decoded.
     pub kind: Box<str>,
-    /// The page's step for `observed`, the report's for `step_ended`.
-    pub step: Option<u32>,
+    /// The step the event belongs to: the line's own (format 2), or what
+    /// the order of a format-1 journal says.
+    pub step: u32,
+    /// The step the event names itself, where it names one: the page's for
+    /// `observed`, the report's for `step_ended`, the judged step's for
+    /// `judged`. Format 1 infers from these.
+    named: Option<u32>,
+    /// Whether the line has its step (every format-2 line does).
+    stamped: bool,
 }
 
 impl LineHead {
@@ -80,9 +104,12 @@ impl LineHead {
 #[derive(Debug, Clone)]
 struct StepIndex {
     step: u32,
+    /// The page it planned on.
     observation: Option<usize>,
+    /// The page that followed its action (the next step's page).
     after: Option<usize>,
-    events: Range<usize>,
+    /// Its lines, in journal order.
+    events: Vec<usize>,
     report: Option<usize>,
 }
 
@@ -103,18 +130,17 @@ pub struct Session {
 pub struct StepView<'a> {
     pub step: u32,
     session: &'a Session,
-    /// The lines from the planned-on page (or the step's first event) to its
-    /// last event, decoded; `None` where a line did not decode.
-    decoded: Vec<Option<Entry>>,
-    /// Index of `decoded[0]` in the session's lines.
-    base: usize,
+    /// The step's lines and its two pages, decoded, by line index in
+    /// journal order; `None` where a line did not decode.
+    decoded: Vec<(usize, Option<Entry>)>,
     index: StepIndex,
     history: Vec<String>,
 }
 
 impl StepView<'_> {
     fn at(&self, line: usize) -> Option<&Entry> {
-        self.decoded.get(line.checked_sub(self.base)?)?.as_ref()
+        let k = self.decoded.binary_search_by_key(&line, |(i, _)| *i).ok()?;
+        self.decoded[k].1.as_ref()
     }
 
     /// The observation the step planned on.
@@ -140,9 +166,10 @@ impl StepView<'_> {
         observed(e).map(|o| (o, e.shot.as_deref()))
     }
 
-    /// Every event of the step, in order (from its observation to its record).
+    /// Every event of the step, in journal order (its page, its plan, its
+    /// record, its judgements).
     pub fn entries(&self) -> impl Iterator<Item = &Entry> + '_ {
-        self.index.events.clone().filter_map(|i| self.at(i))
+        self.index.events.iter().filter_map(|&i| self.at(i))
     }
 
     pub fn report(&self) -> Option<&StepReport> {
@@ -209,7 +236,18 @@ impl Session {
         let events_path = dir.join(EVENTS_FILE);
         let file =
             std::fs::File::open(&events_path).map_err(SessionError::io("read", &events_path))?;
-        let (lines, truncated) = index_lines(dir, &events_path, file)?;
+        let (mut lines, truncated) = index_lines(dir, &events_path, file)?;
+        if meta.format == 1 {
+            infer_steps_of_format_1(&mut lines);
+        } else if let Some(h) = lines.iter().find(|h| !h.stamped) {
+            return Err(SessionError::Corrupt {
+                path: events_path,
+                reason: format!(
+                    "line {} has no step (format {} has one on every line)",
+                    h.line, meta.format
+                ),
+            });
+        }
         let steps = index_steps(&lines);
         Ok(Session {
             dir: dir.into(),
@@ -266,13 +304,30 @@ impl Session {
         range: Range<usize>,
         wanted: impl Fn(&LineHead) -> bool + Sync,
     ) -> Vec<Option<Entry>> {
-        let heads = &self.lines[range.start.min(self.lines.len())..range.end.min(self.lines.len())];
+        let heads: Vec<&LineHead> = self.lines
+            [range.start.min(self.lines.len())..range.end.min(self.lines.len())]
+            .iter()
+            .collect();
+        self.decode_many(&heads, &wanted)
+    }
+
+    /// The lines `ids` (indices into the index), decoded.
+    fn decode_lines(&self, ids: &[usize]) -> Vec<Option<Entry>> {
+        let heads: Vec<&LineHead> = ids.iter().filter_map(|&i| self.lines.get(i)).collect();
+        self.decode_many(&heads, &|_: &LineHead| true)
+    }
+
+    fn decode_many(
+        &self,
+        heads: &[&LineHead],
+        wanted: &(impl Fn(&LineHead) -> bool + Sync),
+    ) -> Vec<Option<Entry>> {
         // Long prefixes (the inspector's first jump) on two threads.
         if heads.len() > 512 {
             let (a, b) = heads.split_at(heads.len() / 2);
             let (mut da, db) = std::thread::scope(|s| {
-                let hb = s.spawn(|| self.decode_heads(b, &wanted));
-                (self.decode_heads(a, &wanted), hb.join())
+                let hb = s.spawn(|| self.decode_heads(b, wanted));
+                (self.decode_heads(a, wanted), hb.join())
             });
             match db {
                 Ok(db) => da.extend(db),
@@ -280,12 +335,12 @@ impl Session {
             }
             return da;
         }
-        self.decode_heads(heads, &wanted)
+        self.decode_heads(heads, wanted)
     }
 
     fn decode_heads(
         &self,
-        heads: &[LineHead],
+        heads: &[&LineHead],
         wanted: &(impl Fn(&LineHead) -> bool + Sync),
     ) -> Vec<Option<Entry>> {
         let mut file = match std::fs::File::open(&self.events_path) {
@@ -314,6 +369,7 @@ impl Session {
                     Ok(l) => Some(Entry {
                         n: l.n,
                         t_ms: l.t_ms,
+                        step: h.step,
                         shot: h.shot.clone(),
                         som_shot: h.som_shot.clone(),
                         event: l.event,
@@ -331,15 +387,16 @@ impl Session {
     pub fn steps(&self) -> impl Iterator<Item = StepView<'_>> + '_ {
         let mut history = Vec::new();
         self.steps.iter().map(move |index| {
-            let base = index
-                .observation
-                .map_or(index.events.start, |o| o.min(index.events.start));
-            let end = index.events.end.max(index.after.map_or(0, |a| a + 1));
+            let mut ids = index.events.clone();
+            ids.extend(index.observation);
+            ids.extend(index.after);
+            ids.sort_unstable();
+            ids.dedup();
+            let decoded = self.decode_lines(&ids);
             let view = StepView {
                 step: index.step,
                 session: self,
-                decoded: self.decode(base..end),
-                base,
+                decoded: ids.into_iter().zip(decoded).collect(),
                 index: index.clone(),
                 history: history.clone(),
             };
@@ -412,7 +469,7 @@ fn read_meta(path: &Path) -> Result<SessionMeta, SessionError> {
         .get("format")
         .and_then(serde_json::Value::as_u64)
         .ok_or_else(|| corrupt("no format version".into()))?;
-    if found != u64::from(FORMAT_VERSION) {
+    if !(u64::from(OLDEST_FORMAT)..=u64::from(FORMAT_VERSION)).contains(&found) {
         return Err(SessionError::UnknownVersion {
             path: path.into(),
             found,
@@ -436,6 +493,9 @@ fn shot_path(dir: &Path, rel: &str) -> Option<PathBuf> {
 struct Head<'a> {
     n: u64,
     t_ms: u64,
+    /// The event's step (format 2).
+    #[serde(default)]
+    step: Option<u32>,
     #[serde(default, borrow)]
     shot: Option<Cow<'a, str>>,
     #[serde(default, borrow)]
@@ -454,6 +514,9 @@ struct EventHead<'a> {
     /// `step_ended` has its step in the report.
     #[serde(default)]
     report: StepNumber,
+    /// `judged` has the judged step in the judgement.
+    #[serde(default)]
+    judgement: StepNumber,
 }
 
 /// A step number where there is one: the number itself, or an object's
@@ -628,9 +691,10 @@ fn head_of(
         None => None,
     };
     let kind = head.event.kind;
-    let step = match &*kind {
+    let named = match &*kind {
         "observed" => head.event.step.0,
         "step_ended" => head.event.report.0,
+        "judged" => head.event.judgement.0,
         _ => None,
     };
     Ok(Some(LineHead {
@@ -642,59 +706,75 @@ fn head_of(
         shot,
         som_shot,
         kind: kind.into(),
-        step,
+        step: head.step.unwrap_or(0),
+        named,
+        stamped: head.step.is_some(),
     }))
 }
 
-/// Groups events into steps. The run loop observes the next page *before*
-/// it ends a step (to compare), so a step runs from the observation it
-/// planned on to its `step_ended`; a step that executed nothing (unreadable
-/// proposals) plans the next one on the same page.
-fn index_steps(lines: &[LineHead]) -> Vec<StepIndex> {
-    let mut steps = Vec::new();
+/// Format 1 wrote no step on its lines: each line's step is inferred from
+/// the order the run loop wrote them in, as format-1 readers did. A step's
+/// lines run from its planning to its `step_ended` (the page observed after
+/// its action comes before that, numbered for the next step by its own
+/// `step` field); a judgement belongs to the step it names, the run's end and
+/// what was appended after it to the last step that ended.
+fn infer_steps_of_format_1(lines: &mut [LineHead]) {
     let mut step = 1u32;
-    let mut start = 0usize;
-    let mut observation: Option<usize> = None;
-    let mut pending: Option<usize> = None;
-    for (i, h) in lines.iter().enumerate() {
-        match (&*h.kind, h.step) {
-            // The page step `k` plans on; one numbered past the current step
-            // is the page that followed its action.
-            ("observed", Some(k)) if k == step || observation.is_none() => observation = Some(i),
-            ("observed", _) => pending = Some(i),
-            ("step_ended", k) => {
-                step = k.unwrap_or(step);
-                steps.push(StepIndex {
-                    step,
-                    observation,
-                    after: pending,
-                    events: start..i + 1,
-                    report: Some(i),
-                });
-                start = i + 1;
-                if let Some(p) = pending.take() {
-                    observation = Some(p);
-                }
-                step += 1;
+    let mut ended = 0u32;
+    let mut over = false;
+    for h in lines {
+        h.step = match &*h.kind {
+            "observed" | "judged" => h.named.unwrap_or(step),
+            "step_ended" => {
+                let k = h.named.unwrap_or(step);
+                (ended, step) = (k, k + 1);
+                k
             }
-            _ => {}
-        }
+            "run_ended" => {
+                over = true;
+                ended
+            }
+            _ if over => ended,
+            _ => step,
+        };
     }
-    // A step the run did not finish (killed), with what it has. Judgements
-    // appended after the run belong to the steps they name, and nothing
-    // after the run's end is a step.
-    let rest = &lines[start..];
-    if rest
-        .iter()
-        .take_while(|h| !h.is("run_ended"))
-        .any(|h| !h.is("observed") && !h.is("judged"))
-    {
+}
+
+/// Groups the lines into steps by the step each belongs to, whatever their
+/// order. A step is a number with more than pages, judgements and the run's
+/// end (the page after the last step's action is no step, nor is a run that
+/// ended before its first). A step without a page of its own (the one before
+/// it executed nothing: its proposals were unreadable) planned on the page
+/// of the step before.
+fn index_steps(lines: &[LineHead]) -> Vec<StepIndex> {
+    let mut by_step: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
+    for (i, h) in lines.iter().enumerate() {
+        by_step.entry(h.step).or_default().push(i);
+    }
+    let page_of = |ids: &[usize]| ids.iter().rev().copied().find(|&i| lines[i].is("observed"));
+    let mut steps = Vec::new();
+    let mut page = None;
+    for (&step, ids) in &by_step {
+        page = page_of(ids).or(page);
+        let planned = ids.iter().any(|&i| {
+            !matches!(
+                &*lines[i].kind,
+                "observed" | "judged" | "run_ended" | "verdict"
+            )
+        });
+        if step == 0 || !planned {
+            continue;
+        }
         steps.push(StepIndex {
             step,
-            observation,
-            after: pending,
-            events: start..lines.len(),
-            report: None,
+            observation: page,
+            after: by_step.get(&(step + 1)).and_then(|ids| page_of(ids)),
+            events: ids.clone(),
+            report: ids
+                .iter()
+                .rev()
+                .copied()
+                .find(|&i| lines[i].is("step_ended")),
         });
     }
     steps
@@ -705,13 +785,13 @@ impl Session {
     /// comes without its candidates, gate verdict and comparison (the
     /// history line needs none of them, and decoding a thousand candidate
     /// lists is most of a long journal's prefix).
-    fn carried(&self, range: Range<usize>) -> Vec<(usize, PlanEvent)> {
+    fn carried(&self, range: Range<usize>) -> Vec<(usize, StepEvent)> {
         use crate::app::replay::STEP_LOCAL;
         let end = range.end.min(self.lines.len());
         let wanted: Vec<usize> = (range.start.min(end)..end)
             .filter(|&i| !STEP_LOCAL.contains(&&*self.lines[i].kind))
             .collect();
-        let decode = |ids: &[usize]| -> Vec<(usize, PlanEvent)> {
+        let decode = |ids: &[usize]| -> Vec<(usize, StepEvent)> {
             let Ok(mut file) = std::fs::File::open(&self.events_path) else {
                 return Vec::new();
             };
@@ -729,7 +809,13 @@ impl Session {
                     } else {
                         serde_json::from_slice::<Line<PlanEvent>>(&buf).ok()?.event
                     };
-                    Some((i, event))
+                    Some((
+                        i,
+                        StepEvent {
+                            step: h.step,
+                            event,
+                        },
+                    ))
                 })
                 .collect()
         };
@@ -802,18 +888,18 @@ impl crate::app::replay::Journal for Session {
             .iter()
             .enumerate()
             .filter(|(_, h)| h.is("observed"))
-            .filter_map(|(i, h)| Some((i, h.step?)))
+            .map(|(i, h)| (i, h.step))
             .collect()
     }
 
-    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, PlanEvent)> {
+    fn events(&self, range: Range<usize>, carried: bool) -> Vec<(usize, StepEvent)> {
         if carried {
             return self.carried(range);
         }
         let decoded = self.decode(range.clone());
         range
             .zip(decoded)
-            .filter_map(|(i, e)| Some((i, e?.event)))
+            .filter_map(|(i, e)| Some((i, e?.into())))
             .collect()
     }
 }

@@ -104,9 +104,10 @@ fn predicted_versus_actual_with_likely_hallucinations() {
     let mut state = planned(Autonomy::Manual);
     let mut next = step_events(2);
     apply(&mut state, 2, next.remove(0));
+    // Stamped with the step it compares, as the run loop sends it.
     apply(
         &mut state,
-        2,
+        1,
         PlanEvent::Compared {
             comparison: Comparison {
                 predicted: vec![
@@ -268,7 +269,7 @@ fn every_size_down_to_80_by_24_renders_without_panicking() {
 fn a_replayed_step_shows_where_it_is_in_the_session() {
     let mut events = Vec::new();
     for step in 1..=3 {
-        events.extend(step_events(step));
+        events.extend(crate::app::tests::stamped_step_events(step));
     }
     let mut book = crate::app::replay::Book::new(events);
     let state = book.state_at(crate::app::tests::config(Autonomy::Manual), 2, None, None);
