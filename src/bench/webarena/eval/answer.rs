@@ -49,21 +49,13 @@ pub(super) async fn string_match(run: &Run<'_>, rules: &[AnswerRule]) -> (bool, 
                 .any(|v| pred.contains(&text::clean(flavor, v))))
             .then(|| format!("{shown} has none of {values:?}")),
             AnswerRule::Fuzzy(references) => {
-                let mut failed = None;
-                for reference in references {
-                    let (pass, why) =
-                        match ctx.judge.fuzzy_match(ctx.intent, reference, &pred).await {
-                            Ok(j) => run.judged(j),
-                            Err(e) => (false, format!("the judge could not answer: {e}")),
-                        };
-                    if !pass {
-                        failed = Some(format!(
-                            "the judge finds {shown} unlike {reference:?}: {why}"
-                        ));
-                        break;
-                    }
-                }
-                failed
+                run.unlike_any(
+                    ctx.intent,
+                    references.iter().map(String::as_str),
+                    &pred,
+                    &shown,
+                )
+                .await
             }
             AnswerRule::Unachievable { note } => {
                 if text::exact_match(flavor, "N/A", &pred) {

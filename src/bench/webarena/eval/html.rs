@@ -87,20 +87,8 @@ async fn check(run: &Run<'_>, target: &HtmlTarget) -> (bool, String) {
             }
         }
         Required::Fuzzy(references) => {
-            let mut failed = None;
-            for reference in alternatives(references) {
-                let (pass, why) = match ctx.judge.fuzzy_match("NOT USED", reference, &text).await {
-                    Ok(j) => run.judged(j),
-                    Err(e) => (false, format!("the judge could not answer: {e}")),
-                };
-                if !pass {
-                    failed = Some(format!(
-                        "the judge finds {shown} unlike {reference:?}: {why}"
-                    ));
-                    break;
-                }
-            }
-            failed
+            run.unlike_any("NOT USED", alternatives(references), &text, &shown)
+                .await
         }
     };
     match failed {

@@ -217,6 +217,30 @@ impl Run<'_> {
         Ok(url)
     }
 
+    /// Asks the judge whether `answer` matches each of `references` in turn;
+    /// the first it finds unlike is the reason the check fails (`shown` names
+    /// the answer in it). `None` when every reference matches.
+    async fn unlike_any<'r>(
+        &self,
+        intent: &str,
+        references: impl IntoIterator<Item = &'r str>,
+        answer: &str,
+        shown: &str,
+    ) -> Option<String> {
+        for reference in references {
+            let (pass, why) = match self.ctx.judge.fuzzy_match(intent, reference, answer).await {
+                Ok(j) => self.judged(j),
+                Err(e) => (false, format!("the judge could not answer: {e}")),
+            };
+            if !pass {
+                return Some(format!(
+                    "the judge finds {shown} unlike {reference:?}: {why}"
+                ));
+            }
+        }
+        None
+    }
+
     /// Asks the judge; its calls are kept, a failure is a failed check with the reason.
     fn judged(&self, judgement: crate::judge::Judgement) -> (bool, String) {
         if judgement.lexical {
