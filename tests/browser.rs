@@ -926,8 +926,39 @@ fn running_as_root() -> bool {
         .unwrap_or(false)
 }
 
+/// For an `http://` address chromiumoxide asks the browser's /json/version with its own
+/// reqwest client, which panics unless a TLS provider is installed, so attaching must
+/// install one itself. That shows only in a process where nothing installed one before,
+/// and other tests of this binary do: the attaching test runs in a process of its own,
+/// this test binary started again with that test alone.
+#[test]
+fn attaching_with_cdp_works_in_a_process_where_no_tls_provider_was_installed() {
+    const TEST: &str = "attaching_with_cdp_drives_a_running_browser_and_closing_only_detaches";
+    // libtest names a test by its module path without the crate's name.
+    let name = match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::{TEST}"),
+        None => TEST.to_string(),
+    };
+    let out = std::process::Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", &name, "--ignored", "--test-threads=1"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && stdout.contains("1 passed"),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[tokio::test]
+#[ignore = "runs alone in a process of its own: attaching_with_cdp_works_in_a_process_where_no_tls_provider_was_installed"]
 async fn attaching_with_cdp_drives_a_running_browser_and_closing_only_detaches() {
+    assert!(
+        rustls::crypto::CryptoProvider::get_default().is_none(),
+        "a TLS provider is installed already, so this cannot show that attaching installs one: \
+         run this test alone in its process"
+    );
     let server = fixture_server().await;
     let external = ExternalChromium::start();
     let up = external.version().await;

@@ -35,10 +35,14 @@ impl Tmux {
     }
 
     /// A private tmux server (its own socket), so the session gets this
-    /// process's environment and no user configuration.
+    /// process's environment and no user configuration. The socket is
+    /// numbered: tests of several files share one test process, and two of
+    /// them may pick the same name.
     pub fn start(name: &str, width: u16, height: u16, script: &std::path::Path) -> Tmux {
+        static SERVERS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = SERVERS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let tmux = Tmux {
-            socket: format!("dreamscope-test-{}-{name}", std::process::id()),
+            socket: format!("dreamscope-test-{}-{n}-{name}", std::process::id()),
             session: name.to_string(),
         };
         let ok = tmux
