@@ -186,6 +186,31 @@ impl Judge for LexicalJudge {
     }
 }
 
+/// A shop's home with a "Hats" link, and the hats page it opens (two new
+/// links): the step the offline judge's tests judge.
+#[cfg(test)]
+pub(crate) fn hats_pages() -> (crate::domain::Observation, crate::domain::Observation) {
+    use crate::domain::{Element, Observation};
+    let link = |name: &str| Element {
+        role: "link".into(),
+        name: name.into(),
+        ..Element::default()
+    };
+    let before = Observation {
+        url: "http://shop/".into(),
+        title: "Shop".into(),
+        elements: vec![link("Hats")],
+        ..Observation::default()
+    };
+    let after = Observation {
+        url: "http://shop/c/hats".into(),
+        title: "Hats".into(),
+        elements: vec![link("Straw hat"), link("Wool beanie")],
+        ..Observation::default()
+    };
+    (before, after)
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -214,24 +239,7 @@ mod tests {
     #[test]
     fn the_offline_judge_labels_sentences_by_the_page_that_followed() {
         use crate::domain::diff::diff;
-        use crate::domain::{Element, Observation};
-        let link = |name: &str| Element {
-            role: "link".into(),
-            name: name.into(),
-            ..Element::default()
-        };
-        let before = Observation {
-            url: "http://shop/".into(),
-            title: "Shop".into(),
-            elements: vec![link("Hats")],
-            ..Observation::default()
-        };
-        let after = Observation {
-            url: "http://shop/c/hats".into(),
-            title: "Hats".into(),
-            elements: vec![link("Straw hat"), link("Wool beanie")],
-            ..Observation::default()
-        };
+        let (before, after) = hats_pages();
         let actual = diff(&before, &after);
         let q = ClaimsQuestion {
             action: "click [1]",

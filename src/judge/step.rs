@@ -240,23 +240,9 @@ mod tests {
 
     #[tokio::test]
     async fn the_offline_judge_judges_a_step_and_says_it_is_lexical() {
+        use crate::domain::ElementId;
         use crate::domain::diff::diff;
-        use crate::domain::{Element, ElementId};
-        let link = |name: &str| Element {
-            role: "link".into(),
-            name: name.into(),
-            ..Element::default()
-        };
-        let before = Observation {
-            url: "http://shop/".into(),
-            elements: vec![link("Hats")],
-            ..Observation::default()
-        };
-        let after = Observation {
-            url: "http://shop/c/hats".into(),
-            elements: vec![link("Straw hat")],
-            ..Observation::default()
-        };
+        let (before, after) = crate::judge::lexical::hats_pages();
         let actual = diff(&before, &after);
         let action = Action::Click { id: ElementId(1) };
         let predicted = vec!["A \"Straw hat\" link appears".to_string(); 2];
