@@ -1,5 +1,6 @@
 //! `dreamscope bench` end to end: the real binary, the sandbox, Chromium,
-//! the offline models; a report per task and planner, shards that join.
+//! the offline models; a report per task and planner, shards that join; and
+//! the library's runner (`bench::runner`) called without the binary.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
 use std::path::Path;
@@ -140,4 +141,78 @@ fn shard_reports_merge_into_the_whole_and_overlaps_are_refused() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("not a shard"), "{}", stderr(&out));
+}
+
+/// Keeps what the runner tells, as the command line would print it.
+#[derive(Default)]
+struct Told(std::sync::Mutex<Vec<String>>);
+
+impl dreamscope::bench::runner::Progress for Told {
+    fn note(&self, text: &str) {
+        self.0.lock().unwrap().push(format!("note: {text}"));
+    }
+    fn ran(&self, line: &str, done: usize, total: usize) {
+        self.0
+            .lock()
+            .unwrap()
+            .push(format!("{done}/{total} {line}"));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_library_s_runner_runs_a_sandbox_task_in_chromium_and_tells_its_caller() {
+    use dreamscope::bench::runner::{self, Bench, Planner, RunSettings, Selection};
+    use dreamscope::planner::PlannerKind;
+    use std::sync::Arc;
+    let dir = tempfile::tempdir().unwrap();
+    let suite = dreamscope::bench::Suite::builtin().unwrap();
+    let only = Selection {
+        shard: None,
+        only: Some("shop-nav-shoes".into()),
+    };
+    let tasks = runner::sandbox::select(&suite, &only).unwrap();
+    let mut options = dreamscope::browser::BrowserOptions::default();
+    options.local_only = true;
+    let bench = Bench {
+        roles: dreamscope::planner::offline::roles().unwrap(),
+        masker: dreamscope::session::mask::Masker::new(),
+        options,
+        settings: RunSettings {
+            max_steps: 4,
+            candidates: 3,
+            sims: 1,
+            samples: 2,
+            horizon: 1,
+            tree: Default::default(),
+            session_dir: dir.path().join("sessions"),
+        },
+        planners: vec![Planner::Run(PlannerKind::Reactive)],
+        jobs: 1,
+    };
+    let told = Arc::new(Told::default());
+    let results = runner::sandbox::run(Arc::new(bench), &tasks, told.clone())
+        .await
+        .unwrap();
+    let [result] = results.as_slice() else {
+        panic!("one entry: {results:?}");
+    };
+    assert_eq!(
+        (result.task.as_str(), result.planner.as_str()),
+        ("shop-nav-shoes", "reactive")
+    );
+    assert_ne!(result.status, "error", "{result:?}");
+    assert!(result.steps > 0 && result.wall_ms > 0, "{result:?}");
+    let session = Path::new(result.session.as_deref().unwrap());
+    assert!(
+        session.starts_with(dir.path().join("sessions/reactive")),
+        "{session:?}"
+    );
+    assert!(session.join("events.jsonl").is_file(), "{session:?}");
+    let told = told.0.lock().unwrap();
+    assert_eq!(told[0], "note: 1 tasks x 1 planners = 1 runs, 1 at a time");
+    assert_eq!(told.len(), 2, "{told:?}");
+    assert!(
+        told[1].starts_with("1/1 [1/1] shop-nav-shoes reactive: "),
+        "{told:?}"
+    );
 }
