@@ -7,7 +7,7 @@
 //! say they skipped, unless DREAMSCOPE_REQUIRE_BENCH_DATA=1 makes that a failure.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

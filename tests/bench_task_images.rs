@@ -3,7 +3,7 @@
 //! whose image cannot be read fails with the reason instead of running without it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use base64::Engine;
 use serde_json::{Value, json};

@@ -9,7 +9,7 @@
 //! `DREAMSCOPE_REQUIRE_BENCH_DATA=1` (then they fail).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -2,7 +2,7 @@
 //! of action, and the bad inputs, with the page state asserted after each.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::time::{Duration, Instant};
 

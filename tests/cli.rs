@@ -1,7 +1,7 @@
 //! The real binary: what a person sees on stdout and stderr, and exit codes.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{dreamscope, stderr};
 

@@ -4,7 +4,7 @@
 //! scripted server on loopback) and bad input.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{dreamscope, stderr};
 

@@ -4,7 +4,7 @@
 //! case is a page of our own under tests/fixtures, in a real Chromium.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{find, fixture_server, has_text, launch, observe};
 use dreamscope::browser::Browser;

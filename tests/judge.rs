@@ -6,7 +6,7 @@
 //! on the sandbox.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 

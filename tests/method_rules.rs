@@ -4,7 +4,7 @@
 //! sample, and how unreadable reward samples count.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -5,7 +5,7 @@
 //! `llm_by_role`, and the failed call is a `call` event with its error.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{dreamscope, stderr};
 

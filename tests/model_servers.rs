@@ -4,7 +4,7 @@
 //! real Chromium on the sandbox shop for the marks.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use std::time::Duration;

@@ -1,7 +1,7 @@
 //! Observation of real-world saved pages: DOMs nobody on this project wrote.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{file_url, saved_page_options, shared_pages};
 use dreamscope::browser::{Browser, CdpBrowser, ObserveOptions};

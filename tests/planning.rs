@@ -2,7 +2,7 @@
 //! OpenAI-compatible server on loopback: real HTTP, scripted answers.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use std::time::Duration;

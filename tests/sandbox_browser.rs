@@ -4,7 +4,7 @@
 //! Plain HTTP is used only to read `/__state` and to call `/__reset`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::has_text;
 use common::visit::{Visit, lookup};

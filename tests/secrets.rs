@@ -7,7 +7,7 @@
 //! prints exactly what the run printed.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{dreamscope, files_under, stderr};
 

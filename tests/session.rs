@@ -4,7 +4,7 @@
 //! through the scripted server or the offline ones.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::{dreamscope, files_under, stderr};
 

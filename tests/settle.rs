@@ -4,7 +4,7 @@
 //! back by a fixed wait, and a page that never stops changing ends at the bound.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

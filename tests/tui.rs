@@ -4,7 +4,7 @@
 //! `DREAMSCOPE_REQUIRE_TMUX=1` (CI sets it: then a missing tmux fails).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
-mod common;
+use crate::common;
 
 use common::tmux::{Tmux, script};
 
