@@ -876,7 +876,7 @@ fn the_intrinsic_export_takes_the_steps_a_person_decided() {
 
 /// Records `sessions/example-offline-shop/`, the committed example: the
 /// offline models on the sandbox shop, a small viewport so the screenshots
-/// stay small. Run it by hand: `cargo test --test session -- --ignored
+/// stay small. Run it by hand: `cargo test --test chromium -- --ignored
 /// record_the_example_session`.
 #[tokio::test(flavor = "multi_thread")]
 #[ignore = "rewrites the committed example session"]
@@ -918,7 +918,7 @@ async fn record_the_example_session() {
     m.browser = browser.version().await.ok();
     m.note = Some(
         "Example: recorded with the OFFLINE models (lexical, no language model) on the built-in \
-         sandbox shop, viewport 480x360, by `cargo test --test session -- --ignored \
+         sandbox shop, viewport 480x360, by `cargo test --test chromium -- --ignored \
          record_the_example_session`."
             .into(),
     );

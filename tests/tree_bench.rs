@@ -6,7 +6,7 @@
 //! requests per task, not success: the answers are no model's.
 //!
 //! Ignored by default (minutes of wall time):
-//! `cargo test --test tree_bench -- --ignored --nocapture`; `TREE_BENCH_TASKS`
+//! `cargo test --test chromium tree_bench -- --ignored --nocapture`; `TREE_BENCH_TASKS`
 //! (comma-separated ids) picks the tasks, `TREE_BENCH_OUT` keeps the report.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a failed unwrap is how a test fails
 
