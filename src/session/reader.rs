@@ -8,7 +8,7 @@
 //!
 //! Each line belongs to a step. Format 2 writes it on the line, as the
 //! event's emitter stamped it; a format-1 journal has none, and one function
-//! ([`infer_steps_of_format_1`]) infers them from the order of its lines.
+//! (`infer_steps_of_format_1`) infers them from the order of its lines.
 //! Everything after that reads the steps alone.
 
 use std::borrow::Cow;
