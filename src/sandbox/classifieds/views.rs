@@ -158,7 +158,7 @@ pub fn results(f: &Filters, items: &[&Listing], pager: &Pager, sorts: &[(&str, &
         dollars(f.min_price),
         dollars(f.max_price)
     );
-    options(&mut out, sorts.iter().copied(), Some(&f.sort));
+    options(&mut out, sorts.iter().copied(), Some(f.sort));
     out.push_str(r#"</select><button type="submit" class="primary">Apply filters</button><a href="/listings">Clear all</a></form></aside><section>"#);
     html!(out, r#"<p class="muted">{}</p>"#, pager.summary());
     if items.is_empty() {
