@@ -171,12 +171,14 @@ async fn the_library_s_runner_runs_a_sandbox_task_in_chromium_and_tells_its_call
         only: Some("shop-nav-shoes".into()),
     };
     let tasks = runner::sandbox::select(&suite, &only).unwrap();
-    let mut options = dreamscope::browser::BrowserOptions::default();
-    options.local_only = true;
     let bench = Bench {
         roles: dreamscope::planner::offline::roles().unwrap(),
         masker: dreamscope::session::mask::Masker::new(),
-        options,
+        // Nothing on the sandbox needs the web.
+        options: dreamscope::browser::BrowserOptions {
+            local_only: true,
+            ..Default::default()
+        },
         settings: RunSettings {
             max_steps: 4,
             candidates: 3,
