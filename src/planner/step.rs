@@ -15,12 +15,12 @@ use serde::Serialize;
 
 pub use super::event::PlanEvent;
 use super::event::{Emitter, ErrorStage, FailureCause};
-
 use super::roles::{CallRecord, ImaginedAction, Proposal, RoleError, Roles, StepContext};
 use crate::domain::{
     Action, Candidate, DecidedBy, ImaginedStep, ScoreSample, Trajectory, TrajectoryState,
     UnreadableRewards, choose,
 };
+use crate::lock::lock;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -181,10 +181,7 @@ impl Sink {
     fn calls(&self, records: Vec<CallRecord>) {
         for call in records {
             self.emit(PlanEvent::Call { call: call.clone() });
-            self.calls
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .push(call);
+            lock(&self.calls).push(call);
         }
     }
 
@@ -197,7 +194,7 @@ impl Sink {
     }
 
     fn take_calls(&self) -> Vec<CallRecord> {
-        std::mem::take(&mut *self.calls.lock().unwrap_or_else(|p| p.into_inner()))
+        std::mem::take(&mut *lock(&self.calls))
     }
 }
 
@@ -375,7 +372,7 @@ impl ScoreCache {
         sink: &Sink,
     ) -> ScoreFuture {
         let key = trajectory_key(steps);
-        let mut map = self.inner.lock().unwrap_or_else(|p| p.into_inner());
+        let mut map = lock(&self.inner);
         if let Some(f) = map.get(&key) {
             return f.clone();
         }
@@ -840,28 +837,24 @@ pub async fn expand_depth(
     plan.calls.extend(sink.take_calls());
 }
 
-/// FNV-1a over the parts: stable across runs and Rust versions.
+/// FNV-1a over the parts, each ended by a 0 byte (so `["ab", "c"]` and
+/// `["a", "bc"]` differ): stable across runs and Rust versions.
 fn seed(parts: &[&str]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut h = crate::fnv::Fnv1a::new();
     for part in parts {
         for b in part.bytes().chain(std::iter::once(0)) {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
+            h.byte(b);
         }
     }
-    h
+    std::hash::Hasher::finish(&h)
 }
 
 /// A permutation of 0..n (Fisher-Yates with splitmix64).
-fn shuffled(n: usize, mut state: u64) -> Vec<usize> {
+fn shuffled(n: usize, state: u64) -> Vec<usize> {
     let mut order: Vec<usize> = (0..n).collect();
+    let mut rng = crate::splitmix::SplitMix64::new(state);
     for i in (1..n).rev() {
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        let j = (z % (i as u64 + 1)) as usize;
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
         order.swap(i, j);
     }
     order
