@@ -90,6 +90,17 @@ pub struct Bench {
     pub jobs: usize,
 }
 
+impl Bench {
+    /// What the bench is about to do: `3 tasks x 2 planners = 6 runs, 2 at a time`.
+    fn runs_note(&self, tasks: usize, runs: usize) -> String {
+        format!(
+            "{tasks} tasks x {} planners = {runs} runs, {} at a time",
+            self.planners.len(),
+            self.jobs
+        )
+    }
+}
+
 /// One task as [`drive`] runs it, whatever suite it came from.
 #[derive(Debug, Clone)]
 pub struct RunSpec {

@@ -64,12 +64,7 @@ pub async fn run(
         .flat_map(|t| bench.planners.iter().map(move |p| (t.clone(), *p)))
         .collect();
     let total = queue.len();
-    progress.note(&format!(
-        "{} tasks x {} planners = {total} runs, {} at a time",
-        tasks.len(),
-        bench.planners.len(),
-        bench.jobs
-    ));
+    progress.note(&bench.runs_note(tasks.len(), total));
     let jobs = bench.jobs.max(1);
     let shared = Arc::new(Shared {
         bench,

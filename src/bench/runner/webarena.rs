@@ -102,12 +102,7 @@ pub async fn run(
         .flat_map(|t| bench.planners.iter().map(move |p| (t, *p)))
         .collect();
     let total = queue.len();
-    progress.note(&format!(
-        "{} tasks x {} planners = {total} runs, {} at a time",
-        tasks.len(),
-        bench.planners.len(),
-        bench.jobs
-    ));
+    progress.note(&bench.runs_note(tasks.len(), total));
     let units: Vec<_> = queue
         .into_iter()
         .map(|(task, planner)| one(bench, deployment, task, planner, progress))
