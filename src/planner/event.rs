@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use tokio::sync::mpsc::UnboundedSender;
 
 use super::decide::Decision;
+use super::remote_decider::DeciderReport;
 use super::report::{Comparison, RunSummary, StepReport};
 use super::roles::CallRecord;
 use crate::domain::{Action, Candidate, DecidedBy, ImaginedStep, Observation, ScoreSample};
@@ -124,20 +125,51 @@ pub struct StepEvent {
     pub event: PlanEvent,
 }
 
+/// Everything a run tells whoever watches it, in the order it happened: its
+/// events and what its decider says to the person deciding (a question, the
+/// end of deeper work). One channel carries both, so a question never
+/// overtakes the events of the plan it asks about.
+#[derive(Debug, Clone)]
+pub enum RunReport {
+    Event(StepEvent),
+    /// Stamped with the step the decider decides, like the step's events.
+    Decider {
+        step: u32,
+        report: DeciderReport,
+    },
+}
+
 /// Where a run's events go, stamped with the current step. Cloning shares
 /// the listener; [`Emitter::at`] gives the same listener at another step.
 /// With no listener (`Emitter::none`) every event is dropped.
 #[derive(Debug, Clone, Default)]
 pub struct Emitter {
-    tx: Option<UnboundedSender<StepEvent>>,
+    tx: Option<Listener>,
     step: u32,
+}
+
+/// Who hears an emitter: a consumer of events alone (the journal, a
+/// benchmark), or of the whole [`RunReport`] stream (the inspector).
+#[derive(Debug, Clone)]
+enum Listener {
+    Events(UnboundedSender<StepEvent>),
+    Reports(UnboundedSender<RunReport>),
 }
 
 impl Emitter {
     /// Events go to `tx`, stamped step 0 until [`Emitter::at`] says otherwise.
     pub fn new(tx: UnboundedSender<StepEvent>) -> Emitter {
         Emitter {
-            tx: Some(tx),
+            tx: Some(Listener::Events(tx)),
+            step: 0,
+        }
+    }
+
+    /// Events and the decider's reports go to `tx` as one stream, stamped
+    /// step 0 until [`Emitter::at`] says otherwise.
+    pub fn reporting(tx: UnboundedSender<RunReport>) -> Emitter {
+        Emitter {
+            tx: Some(Listener::Reports(tx)),
             step: 0,
         }
     }
@@ -162,17 +194,44 @@ impl Emitter {
 
     /// Whether anyone listens (still).
     pub fn listening(&self) -> bool {
-        self.tx.as_ref().is_some_and(|tx| !tx.is_closed())
+        match &self.tx {
+            Some(Listener::Events(tx)) => !tx.is_closed(),
+            Some(Listener::Reports(tx)) => !tx.is_closed(),
+            None => false,
+        }
     }
 
     /// Sends `event` stamped with this emitter's step. A listener that went
     /// away does not stop the run: the event is dropped.
     pub fn emit(&self, event: PlanEvent) {
-        if let Some(tx) = &self.tx {
-            let _ = tx.send(StepEvent {
-                step: self.step,
-                event,
-            });
+        let event = StepEvent {
+            step: self.step,
+            event,
+        };
+        match &self.tx {
+            Some(Listener::Events(tx)) => {
+                let _ = tx.send(event);
+            }
+            Some(Listener::Reports(tx)) => {
+                let _ = tx.send(RunReport::Event(event));
+            }
+            None => {}
+        }
+    }
+
+    /// Sends what the decider says, stamped with this emitter's step, after
+    /// every event emitted before it. False when nobody can hear it: no
+    /// listener, one that takes events alone, or one that went away; a
+    /// decider waiting for an answer then has nobody to wait for.
+    pub fn report(&self, report: DeciderReport) -> bool {
+        match &self.tx {
+            Some(Listener::Reports(tx)) => tx
+                .send(RunReport::Decider {
+                    step: self.step,
+                    report,
+                })
+                .is_ok(),
+            Some(Listener::Events(_)) | None => false,
         }
     }
 }
@@ -199,6 +258,41 @@ mod tests {
             .collect();
         assert_eq!(steps, [3, 4]);
         assert_eq!(first.step(), 3);
+    }
+
+    #[test]
+    fn a_reporting_emitter_keeps_the_deciders_reports_among_the_events_in_order() {
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let here = Emitter::reporting(tx).at(2);
+        here.emit(PlanEvent::Refined {
+            kept: vec![0],
+            readable: true,
+        });
+        assert!(here.report(DeciderReport::WorkDone { proposed: None }));
+        here.at(3).emit(PlanEvent::Refined {
+            kept: vec![1],
+            readable: true,
+        });
+        let order: Vec<String> = std::iter::from_fn(|| rx.try_recv().ok())
+            .map(|r| match r {
+                RunReport::Event(e) => format!("event {}", e.step),
+                RunReport::Decider { step, .. } => format!("decider {step}"),
+            })
+            .collect();
+        assert_eq!(order, ["event 2", "decider 2", "event 3"]);
+    }
+
+    #[test]
+    fn a_decider_report_is_heard_only_by_a_stream_that_takes_it() {
+        let (tx, _rx) = tokio::sync::mpsc::unbounded_channel();
+        let events_only = Emitter::new(tx);
+        assert!(!events_only.report(DeciderReport::WorkDone { proposed: None }));
+        assert!(!Emitter::none().report(DeciderReport::WorkDone { proposed: None }));
+        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+        let gone = Emitter::reporting(tx);
+        drop(rx);
+        assert!(!gone.listening());
+        assert!(!gone.report(DeciderReport::WorkDone { proposed: None }));
     }
 
     #[test]

@@ -8,6 +8,7 @@ pub mod llm_roles;
 pub mod offline;
 pub mod parse;
 pub mod prompts;
+pub mod remote_decider;
 pub mod report;
 pub mod resample;
 pub mod roles;
@@ -16,6 +17,6 @@ pub mod step;
 pub mod tree;
 pub mod watch;
 
-pub use event::{Emitter, StepEvent};
+pub use event::{Emitter, RunReport, StepEvent};
 pub use roles::{CallRecord, Proposal, Refinement, RoleError, RoleNames, Roles, StepContext};
 pub use step::{PlanError, PlanEvent, PlannerKind, Settings, StepPlan, expand_depth, plan_step};
