@@ -23,6 +23,7 @@ use crate::domain::{Action, ActionEffects, DecidedBy};
 use crate::planner::PlanEvent;
 use crate::planner::decide::{Decision, HaltStatus, Proposed, planner_reason, unvalued};
 use crate::planner::gate::{Autonomy, GateVerdict};
+use crate::planner::remote_decider::Instruction;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MouseKind {
@@ -75,40 +76,16 @@ pub enum Msg {
     },
 }
 
-/// What the runtime should do; each names the step it is about, so the
-/// decider can ignore an answer to a question it no longer asks.
+/// What the runtime should do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Effect {
-    Decide {
-        step: u32,
-        decision: Decision,
-        /// The candidate an execution is, when a person picked one (see
-        /// [`Pick::candidate`]); `None` for anything else.
-        candidate: Option<usize>,
-    },
-    Expand {
-        step: u32,
-        only: Option<usize>,
-    },
-    Resimulate {
-        step: u32,
-        only: Option<usize>,
-        samples: u32,
-    },
-    /// Ask the browser what `action` (a person's pick no candidate's effects
-    /// cover) triggers; the answer comes back as `Msg::Assessed`.
-    Assess {
-        step: u32,
-        ticket: u32,
-        action: Action,
-        /// The candidate `action` is, as in [`Effect::Decide`].
-        candidate: Option<usize>,
-    },
+    /// Tell the decider: a decision, deeper work, or a pick whose effects to
+    /// read (answered as `Msg::Assessed`). Each names the step it is about,
+    /// so the decider ignores an answer to a question it no longer asks.
+    Decider(Instruction),
     /// Replay: show recorded step `step` (the runtime rebuilds the state
     /// from the journal up to the end of that step).
-    ShowStep {
-        step: u32,
-    },
+    ShowStep { step: u32 },
     /// Leave: cancel what runs (drop the planning) and restore the terminal.
     Quit,
 }
@@ -117,13 +94,21 @@ pub fn update(state: &mut State, msg: Msg) -> Vec<Effect> {
     match msg {
         Msg::Plan { step, event } => {
             state.apply(step, event);
-            Vec::new()
+            ask_pending(state)
         }
         Msg::Asked {
             step,
             proposed,
             effects,
-        } => asked(state, step, proposed, effects),
+        } => {
+            state.pending = Some(state::Asking {
+                step,
+                proposed,
+                effects,
+                checking: None,
+            });
+            ask_pending(state)
+        }
         Msg::Assessed {
             step,
             ticket,
@@ -188,6 +173,33 @@ pub fn update(state: &mut State, msg: Msg) -> Vec<Effect> {
             Vec::new()
         }
     }
+}
+
+/// Asks the held question once the state shows the plan it is about, and
+/// drops it once the state has moved past its step. The decider asks after
+/// the step's events on the same stream, but the state machine does not
+/// count on that: the question's effects are index-aligned with the
+/// candidates, its proposal names one, and the gate may approve at once
+/// with the planner's reason, so taking it before the plan is in would
+/// select, judge or approve on a half-told step. A question with a proposal
+/// comes from a plan that chose a candidate, whose last planning event is
+/// `Decided`; one without, from a plan that chose none, after its
+/// `Proposed` (a step whose proposals could not be read is planned again
+/// without a question).
+fn ask_pending(state: &mut State) -> Vec<Effect> {
+    let Some(question) = state.pending.take() else {
+        return Vec::new();
+    };
+    if question.step < state.step {
+        return Vec::new();
+    }
+    let planned =
+        !state.candidates.is_empty() && (question.proposed.is_none() || state.chosen.is_some());
+    if question.step > state.step || !planned {
+        state.pending = Some(question);
+        return Vec::new();
+    }
+    asked(state, question.step, question.proposed, question.effects)
 }
 
 /// Whether the person must answer: manual (or paused) always, otherwise
@@ -266,11 +278,11 @@ fn decide_candidate(
     };
     state.phase = Phase::Executing;
     state.ui.overlay = None;
-    vec![Effect::Decide {
+    vec![Effect::Decider(Instruction::Decide {
         step: asking.step,
         decision,
         candidate,
-    }]
+    })]
 }
 
 /// Carries out a person's pick as the gate would: one whose effects depend
@@ -299,12 +311,12 @@ fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
         asking.checking = Some((ticket, pick));
         state.phase = Phase::Checking;
         state.ui.overlay = None;
-        return vec![Effect::Assess {
+        return vec![Effect::Decider(Instruction::Assess {
             step,
             ticket,
             action,
             candidate,
-        }];
+        })];
     }
     judge_pick(state, pick, known.as_ref())
 }
@@ -519,18 +531,18 @@ fn run_command(state: &mut State, command: Command) -> Vec<Effect> {
             if requires_question(state) && state.phase == Phase::Asking {
                 let only = (command == Command::ExpandSelected).then_some(state.ui.selected);
                 state.phase = Phase::Expanding;
-                return vec![Effect::Expand { step, only }];
+                return vec![Effect::Decider(Instruction::Expand { step, only })];
             }
         }
         Command::ResimulateSelected | Command::ResimulateAll => {
             if requires_question(state) && state.phase == Phase::Asking {
                 let only = (command == Command::ResimulateSelected).then_some(state.ui.selected);
                 state.phase = Phase::Resimulating;
-                return vec![Effect::Resimulate {
+                return vec![Effect::Decider(Instruction::Resimulate {
                     step,
                     only,
                     samples: state.config.settings.samples.max(1),
-                }];
+                })];
             }
         }
         Command::TogglePause => {

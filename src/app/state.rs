@@ -175,6 +175,9 @@ pub struct State {
     pub unreadable: usize,
     pub chosen: Option<(usize, DecidedBy)>,
     pub asking: Option<Asking>,
+    /// A question about a step whose proposal the state does not show yet,
+    /// held until it does (`app::update` asks it then).
+    pub pending: Option<Asking>,
     /// The model calls of the current step, in completion order.
     pub calls: Vec<CallRecord>,
     /// Every call of the run so far.
@@ -220,6 +223,7 @@ impl State {
             unreadable: 0,
             chosen: None,
             asking: None,
+            pending: None,
             calls: Vec::new(),
             totals: LlmTotals::default(),
             comparison: None,

@@ -198,14 +198,14 @@ pub fn type_text(state: &mut State, text: &str) {
 fn executes(effects: &[Effect]) -> Option<(&Action, DecidedBy)> {
     match effects {
         [
-            Effect::Decide {
+            Effect::Decider(Instruction::Decide {
                 step: 1,
                 decision:
                     Decision::Execute {
                         action, decided_by, ..
                     },
                 ..
-            },
+            }),
         ] => Some((action, *decided_by)),
         _ => None,
     }
@@ -309,13 +309,13 @@ fn an_override_with_a_bad_action_shows_the_error_and_executes_nothing() {
     // No candidate types there: the browser is asked what it triggers first.
     let effects = update(&mut state, special(Key::Enter));
     let [
-        Effect::Assess {
+        Effect::Decider(Instruction::Assess {
             step: 1,
             ticket,
             action,
             // An edit is no candidate, even one that reads like one.
             candidate: None,
-        },
+        }),
     ] = effects.as_slice()
     else {
         panic!("the edit's effects are asked for: {effects:?}")
@@ -342,10 +342,10 @@ fn expand_asks_the_decider_and_waits_for_it() {
     let effects = update(&mut state, key('x'));
     assert_eq!(
         effects,
-        vec![Effect::Expand {
+        vec![Effect::Decider(Instruction::Expand {
             step: 1,
             only: Some(0)
-        }]
+        })]
     );
     assert_eq!(state.phase, Phase::Expanding);
     assert!(state.busy());
@@ -383,10 +383,10 @@ fn expand_asks_the_decider_and_waits_for_it() {
     assert_eq!(state.phase, Phase::Asking);
     assert_eq!(
         update(&mut state, key('X')),
-        vec![Effect::Expand {
+        vec![Effect::Decider(Instruction::Expand {
             step: 1,
             only: None
-        }]
+        })]
     );
 }
 
@@ -395,11 +395,11 @@ fn resimulate_asks_for_more_samples() {
     let mut state = asking(Autonomy::Manual);
     assert_eq!(
         update(&mut state, key('R')),
-        vec![Effect::Resimulate {
+        vec![Effect::Decider(Instruction::Resimulate {
             step: 1,
             only: None,
             samples: 2
-        }]
+        })]
     );
     assert_eq!(state.phase, Phase::Resimulating);
 }
@@ -411,11 +411,11 @@ fn a_decision_during_expansion_cancels_it() {
     let effects = update(&mut state, key('s'));
     assert!(matches!(
         effects.as_slice(),
-        [Effect::Decide {
+        [Effect::Decider(Instruction::Decide {
             step: 1,
             decision: Decision::Skip { task: None, .. },
             candidate: None,
-        }]
+        })]
     ));
 }
 
@@ -441,13 +441,13 @@ fn quitting_at_a_question_halts_the_run_first() {
     assert!(matches!(
         effects.as_slice(),
         [
-            Effect::Decide {
+            Effect::Decider(Instruction::Decide {
                 decision: Decision::Halt {
                     status: HaltStatus::Quit,
                     ..
                 },
                 ..
-            },
+            }),
             Effect::Quit
         ]
     ));
@@ -537,7 +537,7 @@ fn stop_with_an_answer_and_edit_the_task() {
     let effects = update(&mut state, special(Key::Enter));
     assert!(matches!(
         effects.as_slice(),
-        [Effect::Decide { decision: Decision::Skip { task: Some(t), .. }, .. }] if t.ends_with("Charger quickly")
+        [Effect::Decider(Instruction::Decide { decision: Decision::Skip { task: Some(t), .. }, .. })] if t.ends_with("Charger quickly")
     ));
 }
 
@@ -828,9 +828,9 @@ pub fn edit_action(state: &mut State, action: &str) -> Vec<Effect> {
 fn assess_asked(effects: &[Effect]) -> u32 {
     match effects {
         [
-            Effect::Assess {
+            Effect::Decider(Instruction::Assess {
                 step: 1, ticket, ..
-            },
+            }),
         ] => *ticket,
         _ => panic!("the browser is asked what the pick triggers: {effects:?}"),
     }
@@ -881,11 +881,11 @@ fn approving_another_risky_candidate_waits_for_a_yes() {
     assert_eq!(action, &Action::Click { id: ElementId(2) });
     assert_eq!(by, DecidedBy::Human);
     let [
-        Effect::Decide {
+        Effect::Decider(Instruction::Decide {
             decision: Decision::Execute { reason, .. },
             candidate: Some(picked),
             ..
-        },
+        }),
     ] = effects.as_slice()
     else {
         panic!("the pick names its candidate: {effects:?}")
@@ -997,7 +997,17 @@ fn planned_blind(autonomy: Autonomy) -> State {
     let mut state = State::new(config(autonomy));
     let events = step_events(1)
         .into_iter()
-        .filter(|e| !matches!(e, PlanEvent::Scored { .. } | PlanEvent::Decided { .. }));
+        .filter(|e| !matches!(e, PlanEvent::Scored { .. }))
+        .map(|e| match e {
+            // With no value the planner goes by the prior (`plan::choose`).
+            PlanEvent::Decided { chosen, action, .. } => PlanEvent::Decided {
+                chosen,
+                action,
+                decided_by: DecidedBy::Prior,
+                value: None,
+            },
+            other => other,
+        });
     for event in events {
         update(&mut state, Msg::Plan { step: 1, event });
     }
@@ -1028,10 +1038,10 @@ fn a_persons_yes_to_a_step_with_no_value_is_decided_by_the_person() {
     let (_, by) = executes(&effects).expect("approved");
     assert_eq!(by, DecidedBy::Human, "not a blind step: a person decided");
     let [
-        Effect::Decide {
+        Effect::Decider(Instruction::Decide {
             decision: Decision::Execute { reason, .. },
             ..
-        },
+        }),
     ] = effects.as_slice()
     else {
         unreachable!()

@@ -1,14 +1,14 @@
-//! The inspector's terminal side (ARCHITECTURE.md, Code map): terminal setup and restore,
-//! the event loop that feeds `app::update` and carries out its effects, the
-//! views, theme and highlighting. The agent runs in its own task and talks
-//! to this loop through channels only, so no model or browser call ever
-//! blocks a frame.
+//! The inspector's terminal side (ARCHITECTURE.md, Code map): the runtime that takes the
+//! terminal and feeds `app::update` (`runtime`), the live run and the replay
+//! that plug into it, the views, theme and highlighting. The agent runs in
+//! its own task and talks to the runtime through channels only, so no model
+//! or browser call ever blocks a frame.
 
-pub mod decider;
 pub mod graphics;
 pub mod highlight;
 pub mod judged;
 pub mod replay;
+pub(crate) mod runtime;
 pub mod terminal;
 pub mod theme;
 pub mod tree;
@@ -17,24 +17,24 @@ pub mod view;
 #[cfg(test)]
 mod tests;
 
+use std::future::Future;
+use std::pin::Pin;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use ratatui::crossterm::event::{self, Event, KeyEventKind, MouseButton, MouseEventKind};
-use tokio::sync::mpsc::{self, UnboundedSender};
+use tokio::sync::mpsc::{self, UnboundedReceiver, UnboundedSender};
+use tokio::task::JoinHandle;
 
-use crate::app::{self, Effect, MouseKind, Msg, State};
+use crate::app::{self, Effect, Msg, State};
 use crate::browser::Browser;
 use crate::planner::Roles;
+use crate::planner::decide::Decision;
+use crate::planner::remote_decider::{DeciderReport, Instruction, RemoteDecider};
 use crate::planner::report::RunSummary;
 use crate::planner::run::{RunConfig, run_with};
-use crate::planner::{Emitter, PlanEvent, StepEvent};
+use crate::planner::{Emitter, PlanEvent, RunReport, StepEvent};
 use crate::session::mask::Masker;
-use decider::{Order, PersonDecider};
-use highlight::Highlighter;
 use theme::Theme;
-use view::Look;
 
 /// Everything an inspected run needs, composed by the command line.
 pub struct Inspect {
@@ -62,242 +62,161 @@ pub async fn inspect(setup: Inspect) -> std::io::Result<Option<RunSummary>> {
         record,
         masker,
     } = setup;
-    let mut tagger = Tagger {
-        record,
-        masker: masker.clone(),
-        originals: std::collections::HashMap::new(),
-    };
-    let highlighter = Highlighter::new(theme.syntax.as_deref());
-    let mut guard = terminal::enter()?;
-    let size = guard.terminal.size()?;
-
-    let (ui_tx, mut ui_rx) = mpsc::unbounded_channel::<Msg>();
-    let (ev_tx, mut ev_rx) = mpsc::unbounded_channel::<StepEvent>();
-    let (order_tx, order_rx) = mpsc::unbounded_channel::<Order>();
-
-    let stop_input = Arc::new(AtomicBool::new(false));
-    let input = spawn_input(ui_tx.clone(), stop_input.clone());
-
+    // One stream for the run's events and its decider's questions, so a
+    // question comes after the events of the plan it asks about.
+    let (report_tx, reports) = mpsc::unbounded_channel::<RunReport>();
+    let (instruction_tx, instructions) = mpsc::unbounded_channel::<Instruction>();
     let agent = {
         let browser = browser.clone();
-        let mut decider = PersonDecider {
-            ui: ui_tx.clone(),
-            orders: order_rx,
-            browser: browser.clone(),
-        };
-        tokio::spawn(async move {
+        let mut decider = RemoteDecider::new(instructions, browser.clone());
+        Box::pin(async move {
             run_with(
                 browser.as_ref(),
                 &roles,
                 &run,
                 &mut decider,
-                Emitter::new(ev_tx),
+                Emitter::reporting(report_tx),
                 |_| {},
             )
             .await
         })
     };
-    let mut agent = Some(agent);
-
-    let mut state = State::new(config);
-    app::update(
-        &mut state,
-        Msg::Resize {
-            width: size.width,
-            height: size.height,
+    let mut live = Live {
+        unstarted: Some(agent),
+        agent: None,
+        reports,
+        reports_open: true,
+        instructions: Some(instruction_tx),
+        tagger: Tagger {
+            record,
+            masker,
+            originals: std::collections::HashMap::new(),
         },
-    );
-    let mut screen = Screen::new(&theme);
-    let look = Look {
-        theme: &theme,
-        highlighter: &highlighter,
-        images: screen.draws_images(),
+        summary: None,
+        halted: false,
     };
-    let mut tick = tokio::time::interval(Duration::from_millis(120));
-    let mut summary = None;
-    let mut halted = false;
-    let mut order_tx = Some(order_tx);
-
-    'main: loop {
-        screen.draw(&mut guard, &state, &look)?;
-        let mut batch: Vec<Msg> = Vec::new();
-        tokio::select! {
-            Some(event) = ev_rx.recv() => batch.push(tagger.tag(event)),
-            Some(msg) = ui_rx.recv() => {
-                // The decider asks only after it sent the step's events: take
-                // them first, or the question would be about a step the state
-                // has not reached, and be dropped as stale.
-                if matches!(msg, Msg::Asked { .. } | Msg::WorkDone { .. }) {
-                    tagger.drain(&mut ev_rx, &mut batch);
-                }
-                batch.push(mask_question(&masker, msg));
-            }
-            _ = tick.tick() => batch.push(Msg::Tick),
-            // select! polls this branch only while `agent.is_some()`; the
-            // pending arm is never reached and only keeps the types whole.
-            joined = async {
-                match agent.as_mut() {
-                    Some(handle) => handle.await,
-                    None => std::future::pending().await,
-                }
-            }, if agent.is_some() => {
-                agent = None;
-                if let Err(e) = joined {
-                    batch.push(Msg::AgentStopped { error: Some(e.to_string()) });
-                }
-            }
-        }
-        // Take what else is waiting, events first: the decider sends its
-        // question only after the events of the step, so draining events
-        // before each decider message keeps their order.
-        tagger.drain(&mut ev_rx, &mut batch);
-        while let Ok(msg) = ui_rx.try_recv() {
-            if matches!(msg, Msg::Asked { .. } | Msg::WorkDone { .. }) {
-                tagger.drain(&mut ev_rx, &mut batch);
-            }
-            batch.push(mask_question(&masker, msg));
-        }
-        for msg in batch {
-            if let Msg::Plan {
-                event: PlanEvent::RunEnded { summary: s },
-                ..
-            } = &msg
-            {
-                summary = Some(s.clone());
-            }
-            for effect in app::update(&mut state, msg) {
-                tracing::debug!(?effect, "effect");
-                let order = match effect {
-                    Effect::Quit => break 'main,
-                    Effect::Decide {
-                        step,
-                        decision,
-                        candidate,
-                    } => {
-                        halted |= matches!(decision, crate::planner::decide::Decision::Halt { .. });
-                        Order::Decide {
-                            step,
-                            decision: tagger.unmask(step, candidate, decision),
-                        }
-                    }
-                    Effect::Expand { step, only } => Order::Expand { step, only },
-                    Effect::Assess {
-                        step,
-                        ticket,
-                        action,
-                        candidate,
-                    } => Order::Assess {
-                        step,
-                        ticket,
-                        action: tagger.unmask_action(step, candidate, action),
-                    },
-                    // Only a replay steps through recorded steps.
-                    Effect::ShowStep { .. } => continue,
-                    Effect::Resimulate {
-                        step,
-                        only,
-                        samples,
-                    } => Order::Resimulate {
-                        step,
-                        only,
-                        samples,
-                    },
-                };
-                if let Some(tx) = &order_tx {
-                    let _ = tx.send(order);
-                }
-            }
-        }
-    }
-
-    // Leaving: a run that was halted gets a moment to finish its record;
-    // anything still planning is cancelled by aborting its task, which
-    // drops the planning future and every model call in it.
-    order_tx.take();
-    if let Some(handle) = agent.take() {
-        let grace = if halted { 3000 } else { 0 };
-        let abort = handle.abort_handle();
-        match tokio::time::timeout(Duration::from_millis(grace), handle).await {
-            Ok(Ok(s)) => summary = summary.or(Some(s)),
-            Ok(Err(_)) => {}
-            Err(_) => abort.abort(),
-        }
-    }
-    // What the run sent while it finished still belongs in its record.
-    tagger.drain(&mut ev_rx, &mut Vec::new());
-    stop_input.store(true, Ordering::Relaxed);
-    screen.leave();
-    drop(guard);
-    let _ = tokio::task::spawn_blocking(move || input.join()).await;
+    let shown = runtime::run(&theme, State::new(config), &mut live).await;
     if let Err(e) = browser.close().await {
         tracing::warn!("closing the browser: {e}");
     }
-    Ok(summary)
+    shown.map(|()| live.summary)
 }
 
-/// One frame on the real terminal: ratatui's cells, then the screenshot as
-/// an image where the terminal can show one.
-pub(crate) struct Screen {
-    protocol: graphics::Protocol,
-    layer: graphics::ImageLayer,
-    size: (u16, u16),
+/// The agent's task, before the terminal is taken.
+type Agent = Pin<Box<dyn Future<Output = RunSummary> + Send>>;
+
+/// A live run plugged into the runtime: the run's stream in, the decider's
+/// instructions out.
+struct Live {
+    unstarted: Option<Agent>,
+    agent: Option<JoinHandle<RunSummary>>,
+    reports: UnboundedReceiver<RunReport>,
+    reports_open: bool,
+    /// Dropped on leaving, which tells a decider still waiting to halt.
+    instructions: Option<UnboundedSender<Instruction>>,
+    tagger: Tagger,
+    summary: Option<RunSummary>,
+    /// A person halted the run: it gets a moment to finish its record.
+    halted: bool,
 }
 
-impl Screen {
-    pub(crate) fn new(theme: &Theme) -> Screen {
-        let protocol = if theme.is_plain() {
-            // NO_COLOR: no pictures either.
-            graphics::Protocol::HalfBlocks
-        } else {
-            graphics::Protocol::detect(|name| std::env::var(name).ok())
-        };
-        tracing::info!(?protocol, "screenshot drawing");
-        Screen {
-            protocol,
-            layer: graphics::ImageLayer::default(),
-            size: (0, 0),
+impl Live {
+    /// A report of the run as the state machine takes it: events recorded
+    /// and masked, questions masked.
+    fn msg(&mut self, report: RunReport) -> Msg {
+        match report {
+            RunReport::Event(event) => {
+                if let PlanEvent::RunEnded { summary } = &event.event {
+                    self.summary = Some(summary.clone());
+                }
+                self.tagger.tag(event)
+            }
+            RunReport::Decider { step, report } => question(&self.tagger.masker, step, report),
+        }
+    }
+}
+
+impl runtime::Driver for Live {
+    fn start(&mut self) {
+        if let Some(agent) = self.unstarted.take() {
+            self.agent = Some(tokio::spawn(agent));
         }
     }
 
-    pub(crate) fn draws_images(&self) -> bool {
-        self.protocol.draws_images()
-    }
-
-    pub(crate) fn draw(
-        &mut self,
-        guard: &mut terminal::Guard,
-        state: &State,
-        look: &Look,
-    ) -> std::io::Result<()> {
-        let frame = guard.terminal.draw(|f| view::render(f, state, look))?;
-        if !self.protocol.draws_images() {
-            return Ok(());
+    async fn next(&mut self) -> Option<Msg> {
+        loop {
+            tokio::select! {
+                // Everything the run sent comes before the news that it ended.
+                biased;
+                report = self.reports.recv(), if self.reports_open => match report {
+                    Some(report) => return Some(self.msg(report)),
+                    None => self.reports_open = false,
+                },
+                joined = async {
+                    match self.agent.as_mut() {
+                        Some(handle) => handle.await,
+                        // Not polled: the branch runs only while there is an agent.
+                        None => std::future::pending().await,
+                    }
+                }, if self.agent.is_some() => {
+                    self.agent = None;
+                    match joined {
+                        Ok(summary) => {
+                            self.summary.get_or_insert(summary);
+                        }
+                        Err(e) => return Some(Msg::AgentStopped { error: Some(e.to_string()) }),
+                    }
+                }
+                else => return None,
+            }
         }
-        let size = (frame.area.width, frame.area.height);
-        let redrawn = size != self.size;
-        self.size = size;
-        // An overlay (help, editor) is drawn over the pane: the image, which
-        // would cover it, goes away meanwhile.
-        let area = match &state.ui.overlay {
-            None => app::layout::areas(state).screenshot.map(|r| {
-                ratatui::layout::Rect::new(
-                    r.x + 1,
-                    r.y + 1,
-                    r.width.saturating_sub(2),
-                    r.height.saturating_sub(2),
-                )
-            }),
-            Some(_) => None,
-        };
-        let png = state.shown_screenshot().map(|s| s.png.as_slice());
-        self.layer
-            .sync(self.protocol, &mut std::io::stdout(), area, png, redrawn)
     }
 
-    /// No image may stay on the terminal we give back.
-    pub(crate) fn leave(&mut self) {
-        if let Err(e) = self.layer.clear(self.protocol, &mut std::io::stdout()) {
-            tracing::warn!("removing the screenshot image: {e}");
+    fn ready(&mut self) -> Option<Msg> {
+        let report = self.reports.try_recv().ok()?;
+        Some(self.msg(report))
+    }
+
+    fn carry_out(&mut self, _state: &mut State, effect: Effect) {
+        match effect {
+            Effect::Decider(instruction) => {
+                if let Instruction::Decide {
+                    decision: Decision::Halt { .. },
+                    ..
+                } = &instruction
+                {
+                    self.halted = true;
+                }
+                let instruction = self.tagger.unmask_instruction(instruction);
+                if let Some(tx) = &self.instructions {
+                    let _ = tx.send(instruction);
+                }
+            }
+            // Only a replay steps through recorded steps.
+            Effect::ShowStep { .. } => {}
+            Effect::Quit => {}
+        }
+    }
+
+    /// A run that was halted gets a moment to finish its record; anything
+    /// still planning is cancelled by aborting its task, which drops the
+    /// planning future and every model call in it.
+    async fn leave(&mut self) {
+        self.instructions.take();
+        if let Some(handle) = self.agent.take() {
+            let grace = if self.halted { 3000 } else { 0 };
+            let abort = handle.abort_handle();
+            match tokio::time::timeout(Duration::from_millis(grace), handle).await {
+                Ok(Ok(summary)) => {
+                    self.summary.get_or_insert(summary);
+                }
+                Ok(Err(_)) => {}
+                Err(_) => abort.abort(),
+            }
+        }
+        // What the run sent while it finished still belongs in its record.
+        while let Ok(report) = self.reports.try_recv() {
+            self.msg(report);
         }
     }
 }
@@ -358,13 +277,7 @@ impl Tagger {
 
     /// A person's decision with a masked candidate action put back as it was
     /// proposed: the pick of `candidate` of step `step`'s proposal.
-    fn unmask(
-        &self,
-        step: u32,
-        candidate: Option<usize>,
-        decision: crate::planner::decide::Decision,
-    ) -> crate::planner::decide::Decision {
-        use crate::planner::decide::Decision;
+    fn unmask(&self, step: u32, candidate: Option<usize>, decision: Decision) -> Decision {
         match decision {
             Decision::Execute {
                 action,
@@ -394,45 +307,61 @@ impl Tagger {
         }
     }
 
-    /// Tags every event already waiting, in order, onto `batch`.
-    fn drain(&mut self, events: &mut mpsc::UnboundedReceiver<StepEvent>, batch: &mut Vec<Msg>) {
-        while let Ok(event) = events.try_recv() {
-            batch.push(self.tag(event));
+    /// An instruction for the decider with a pick put back as it was
+    /// proposed (see [`Tagger::unmask`]).
+    fn unmask_instruction(&self, instruction: Instruction) -> Instruction {
+        match instruction {
+            Instruction::Decide {
+                step,
+                decision,
+                candidate,
+            } => Instruction::Decide {
+                step,
+                decision: self.unmask(step, candidate, decision),
+                candidate,
+            },
+            Instruction::Assess {
+                step,
+                ticket,
+                action,
+                candidate,
+            } => Instruction::Assess {
+                step,
+                ticket,
+                action: self.unmask_action(step, candidate, action),
+                candidate,
+            },
+            other => other,
         }
     }
 }
 
-/// A question from the decider with its candidates masked, as the events
-/// of its step are; the candidates' real actions stay with the decider,
-/// which executes a pick by its index.
-fn mask_question(masker: &Masker, msg: Msg) -> Msg {
-    match msg {
-        Msg::Asked {
+/// What the decider says, as the state machine takes it, with the
+/// candidates' effects and the gate's words masked as the events of its
+/// step are; the candidates' real actions stay with the decider, which
+/// executes a pick by its index.
+fn question(masker: &Masker, step: u32, report: DeciderReport) -> Msg {
+    let proposal = |p: Option<crate::planner::decide::Proposed>| {
+        p.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p)))
+    };
+    match report {
+        DeciderReport::Asked { proposed, effects } => Msg::Asked {
             step,
-            proposed,
-            effects,
-        } => Msg::Asked {
-            step,
-            proposed: proposed.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p))),
+            proposed: proposal(proposed),
             // Effects name fields and addresses, which may hold secrets too.
             effects: masker
                 .mask(&effects)
                 .unwrap_or_else(|| effects.iter().map(|_| redacted_effects()).collect()),
         },
-        Msg::Assessed {
+        DeciderReport::Assessed { ticket, effects } => Msg::Assessed {
             step,
             ticket,
-            effects,
-        } => Msg::Assessed {
-            step,
-            ticket,
-            effects: masker.mask(&effects).unwrap_or_else(redacted_effects),
+            effects: masker.mask(&*effects).unwrap_or_else(redacted_effects),
         },
-        Msg::WorkDone { step, proposed } => Msg::WorkDone {
+        DeciderReport::WorkDone { proposed } => Msg::WorkDone {
             step,
-            proposed: proposed.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p))),
+            proposed: proposal(proposed),
         },
-        other => other,
     }
 }
 
@@ -460,49 +389,3 @@ fn redacted_effects() -> crate::domain::effects::ActionEffects {
 }
 
 const UNMASKABLE: &str = "not shown: it could not be masked";
-
-/// Terminal input on a thread of its own (crossterm's reads block).
-pub(crate) fn spawn_input(
-    tx: UnboundedSender<Msg>,
-    stop: Arc<AtomicBool>,
-) -> std::thread::JoinHandle<()> {
-    std::thread::spawn(move || {
-        while !stop.load(Ordering::Relaxed) {
-            match event::poll(Duration::from_millis(50)) {
-                Ok(true) => {}
-                Ok(false) => continue,
-                Err(e) => {
-                    tracing::warn!("terminal input: {e}");
-                    return;
-                }
-            }
-            let msg = match event::read() {
-                Ok(Event::Key(key)) if key.kind != KeyEventKind::Release => {
-                    Msg::Key(ratatui_textarea::Input::from(key))
-                }
-                Ok(Event::Mouse(m)) => {
-                    let kind = match m.kind {
-                        MouseEventKind::Down(MouseButton::Left) => MouseKind::Click,
-                        MouseEventKind::ScrollUp => MouseKind::ScrollUp,
-                        MouseEventKind::ScrollDown => MouseKind::ScrollDown,
-                        _ => continue,
-                    };
-                    Msg::Mouse {
-                        kind,
-                        column: m.column,
-                        row: m.row,
-                    }
-                }
-                Ok(Event::Resize(width, height)) => Msg::Resize { width, height },
-                Ok(_) => continue,
-                Err(e) => {
-                    tracing::warn!("terminal input: {e}");
-                    return;
-                }
-            };
-            if tx.send(msg).is_err() {
-                return;
-            }
-        }
-    })
-}

@@ -1,18 +1,12 @@
 //! The inspector over a recorded session: read-only, stepping
 //! forward and back or jumping to a step, showing everything the live view
-//! showed at the end of that step. No browser, no model.
+//! showed at the end of that step. No browser, no model: the runtime's
+//! driver here only rebuilds the state for the step asked for.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
-use tokio::sync::mpsc;
-
-use super::highlight::Highlighter;
+use super::runtime::{self, Driver};
 use super::theme::Theme;
-use super::view::Look;
-use super::{Screen, spawn_input, terminal};
 use crate::app::replay::Book;
-use crate::app::{self, Effect, Msg};
+use crate::app::{self, Effect, Msg, State};
 use crate::domain::Screenshot;
 
 /// Reads a step's screenshot from the session (None: it has none).
@@ -32,63 +26,58 @@ pub struct Replay {
 /// Shows the session until the person quits.
 pub async fn replay(setup: Replay) -> std::io::Result<()> {
     let Replay {
-        mut book,
+        book,
         app: config,
         theme,
         shots,
         marked,
         start,
     } = setup;
-    let highlighter = Highlighter::new(theme.syntax.as_deref());
-    let mut screen = Screen::new(&theme);
-    let look = Look {
-        theme: &theme,
-        highlighter: &highlighter,
-        images: screen.draws_images(),
+    let mut recorded = Recorded {
+        book,
+        config,
+        shots,
+        marked,
     };
-    let mut guard = terminal::enter()?;
-    let size = guard.terminal.size()?;
-    let (ui_tx, mut ui_rx) = mpsc::unbounded_channel::<Msg>();
-    let stop_input = Arc::new(AtomicBool::new(false));
-    let input = spawn_input(ui_tx, stop_input.clone());
+    let first = recorded.book.nearest(start.unwrap_or(1));
+    let state = recorded.state_at(first, None);
+    runtime::run(&theme, state, &mut recorded).await
+}
 
-    let first = book.nearest(start.unwrap_or(1));
-    let mut state = book.state_at(config.clone(), first, shots(first), None);
-    state.put_marked(marked(first));
-    app::update(
-        &mut state,
-        Msg::Resize {
-            width: size.width,
-            height: size.height,
-        },
-    );
-    'main: loop {
-        screen.draw(&mut guard, &state, &look)?;
-        let Some(msg) = ui_rx.recv().await else {
-            break;
-        };
-        let mut batch = vec![msg];
-        // Keys held down arrive in bursts: one frame for all of them.
-        while let Ok(msg) = ui_rx.try_recv() {
-            batch.push(msg);
-        }
-        for msg in batch {
-            for effect in app::update(&mut state, msg) {
-                match effect {
-                    Effect::Quit => break 'main,
-                    Effect::ShowStep { step } => {
-                        state = book.state_at(config.clone(), step, shots(step), Some(&state));
-                        state.put_marked(marked(step));
-                    }
-                    // Read-only: the state machine asks for nothing else here.
-                    other => tracing::debug!(?other, "replay ignores an effect"),
-                }
-            }
+/// A recorded session plugged into the runtime: nothing arrives but keys,
+/// and the one effect is showing another step.
+struct Recorded {
+    book: Book,
+    config: app::Config,
+    shots: ShotLoader,
+    marked: ShotLoader,
+}
+
+impl Recorded {
+    /// The state at the end of `step`, keeping the view of `shown`.
+    fn state_at(&mut self, step: u32, shown: Option<&State>) -> State {
+        let mut state = self
+            .book
+            .state_at(self.config.clone(), step, (self.shots)(step), shown);
+        state.put_marked((self.marked)(step));
+        state
+    }
+}
+
+impl Driver for Recorded {
+    async fn next(&mut self) -> Option<Msg> {
+        None
+    }
+
+    fn ready(&mut self) -> Option<Msg> {
+        None
+    }
+
+    fn carry_out(&mut self, state: &mut State, effect: Effect) {
+        match effect {
+            Effect::ShowStep { step } => *state = self.state_at(step, Some(state)),
+            // Read-only: the state machine asks for nothing else here.
+            other => tracing::debug!(?other, "replay ignores an effect"),
         }
     }
-    stop_input.store(true, Ordering::Relaxed);
-    screen.leave();
-    drop(guard);
-    let _ = tokio::task::spawn_blocking(move || input.join()).await;
-    Ok(())
 }

@@ -14,6 +14,7 @@ use crate::app::{Msg, State, update};
 use crate::domain::diff::ObservationDiff;
 use crate::domain::{Action, ElementId, ImaginedStep};
 use crate::planner::gate::Autonomy;
+use crate::planner::remote_decider::Instruction;
 use crate::planner::report::Comparison;
 use crate::planner::{CallRecord, PlanEvent};
 
@@ -468,7 +469,8 @@ fn a_risky_edit_asks_for_a_yes() {
     use crate::app::tests::{edit_action, places_the_order};
     let mut state = asking(Autonomy::Guarded);
     let effects = edit_action(&mut state, "type [1] [12345] [1]");
-    let [crate::app::Effect::Assess { ticket, .. }] = effects.as_slice() else {
+    let [crate::app::Effect::Decider(Instruction::Assess { ticket, .. })] = effects.as_slice()
+    else {
         panic!("{effects:?}")
     };
     update(
@@ -488,7 +490,8 @@ fn a_refused_edit_opens_again_with_the_reason() {
     use crate::domain::ActionEffects;
     let mut state = asking(Autonomy::Guarded);
     let effects = edit_action(&mut state, "press [Enter]");
-    let [crate::app::Effect::Assess { ticket, .. }] = effects.as_slice() else {
+    let [crate::app::Effect::Decider(Instruction::Assess { ticket, .. })] = effects.as_slice()
+    else {
         panic!("{effects:?}")
     };
     update(
@@ -546,5 +549,81 @@ fn a_page_held_by_a_dialog_shows_the_dialog_and_how_to_answer_it() {
         "Note: the page showed alert",
     ] {
         assert!(text.contains(piece), "{piece}: {text}");
+    }
+}
+
+/// The decider asks after its step's events on one stream, but the screen
+/// does not hang on that order: a question placed anywhere among the
+/// events of the step it asks about (before the step's page, between its
+/// proposal and its scores, last) leaves the same screen and the same
+/// effects. One question the person must answer (the gate asks, and picks
+/// the second candidate, whose click the browser says places the order);
+/// one the gate lets through on its own, approved with the planner's reason.
+#[test]
+fn a_question_anywhere_among_its_steps_events_leaves_the_same_screen() {
+    use crate::app::Effect;
+    use crate::app::tests::{config, places_the_order};
+    use crate::domain::{ActionEffects, DecidedBy};
+    use crate::planner::decide::Proposed;
+    use crate::planner::gate::GateVerdict;
+    let cases = [
+        (
+            1,
+            GateVerdict::Ask {
+                reasons: vec!["the planner's choice is refused".into()],
+            },
+        ),
+        (0, GateVerdict::Execute),
+    ];
+    for (index, verdict) in cases {
+        let question = Msg::Asked {
+            step: 1,
+            proposed: Some(Proposed {
+                index,
+                decided_by: DecidedBy::Value,
+                verdict,
+            }),
+            effects: vec![ActionEffects::default(), places_the_order()],
+        };
+        let events = step_events(1);
+        let told = |at: usize| {
+            let mut state = State::new(config(Autonomy::Guarded));
+            let mut msgs: Vec<Msg> = events
+                .iter()
+                .map(|event| Msg::Plan {
+                    step: 1,
+                    event: event.clone(),
+                })
+                .collect();
+            msgs.insert(at, question.clone());
+            let effects: Vec<Effect> = msgs
+                .into_iter()
+                .flat_map(|msg| update(&mut state, msg))
+                .collect();
+            let text = screen(&state, 120, 40).to_string();
+            (text, effects, state.phase, state.ui.selected)
+        };
+        let last = told(events.len());
+        match index {
+            1 => {
+                assert!(last.1.is_empty(), "the person answers: {:?}", last.1);
+                assert_eq!((last.2, last.3), (crate::app::Phase::Asking, 1));
+                assert!(last.0.contains("needs you"), "{}", last.0);
+            }
+            _ => assert!(
+                matches!(
+                    last.1.as_slice(),
+                    [Effect::Decider(Instruction::Decide { .. })]
+                ),
+                "the gate approves: {:?}",
+                last.1
+            ),
+        }
+        for at in 0..events.len() {
+            let here = told(at);
+            assert_eq!(here.1, last.1, "effects with the question at {at}");
+            assert_eq!((here.2, here.3), (last.2, last.3), "question at {at}");
+            assert_eq!(here.0, last.0, "the screen with the question at {at}");
+        }
     }
 }

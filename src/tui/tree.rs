@@ -2,19 +2,15 @@
 //! left (values coloured, the committed path marked), the selected row's
 //! details below, until the person quits. Read-only: no browser, no model.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout};
 use ratatui::style::Modifier;
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Wrap};
 use ratatui_textarea::Key;
-use tokio::sync::mpsc;
 
+use super::runtime::Console;
 use super::theme::Theme;
-use super::{spawn_input, terminal};
 use crate::app::Msg;
 use crate::app::tree::{TreeKey, TreeView};
 use crate::planner::tree::record::{NodeState, RowKind};
@@ -111,25 +107,27 @@ pub fn render(f: &mut Frame, view: &mut TreeView, theme: &Theme) {
 
 /// Shows `view` until the person quits.
 pub async fn show(mut view: TreeView, theme: &Theme) -> std::io::Result<()> {
-    let mut guard = terminal::enter()?;
-    let (tx, mut rx) = mpsc::unbounded_channel::<Msg>();
-    let stop = Arc::new(AtomicBool::new(false));
-    let input = spawn_input(tx, stop.clone());
+    let mut console = Console::enter()?;
+    let shown = keys(&mut console, &mut view, theme).await;
+    console.leave().await;
+    shown
+}
+
+/// Draws the view after each key until the person quits.
+async fn keys(console: &mut Console, view: &mut TreeView, theme: &Theme) -> std::io::Result<()> {
     loop {
-        guard.terminal.draw(|f| render(f, &mut view, theme))?;
-        let Some(msg) = rx.recv().await else { break };
+        console.guard.terminal.draw(|f| render(f, view, theme))?;
+        let Some(msg) = console.input.recv().await else {
+            return Ok(());
+        };
         let quit = match msg {
             Msg::Key(input) => key_of(&input).is_some_and(|k| view.key(k)),
             _ => false,
         };
         if quit {
-            break;
+            return Ok(());
         }
     }
-    stop.store(true, Ordering::Relaxed);
-    drop(guard);
-    let _ = tokio::task::spawn_blocking(move || input.join()).await;
-    Ok(())
 }
 
 #[cfg(test)]
