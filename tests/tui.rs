@@ -86,6 +86,8 @@ fn approve_override_expand_and_quit_in_a_real_terminal() {
     tmux.keys(&["?"]);
     tmux.wait_text("any key closes", STEP);
     tmux.keys(&["Escape"]);
+    // Read together, Escape and `q` are one key: Alt+q, which only closes help.
+    tmux.wait_for("help closed", STEP, |s| !s.contains("any key closes"));
     tmux.keys(&["q"]);
     let screen = tmux.wait_text("exit=", START);
     assert!(screen.contains("dreamscope: Quit after"), "{screen}");
@@ -154,6 +156,9 @@ fn the_committed_example_session_replays_step_by_step() {
     tmux.keys(&["Enter"]);
     tmux.wait_text(&format!("a step from 1 to {last}"), STEP);
     tmux.keys(&["Escape"]);
+    // A key sent before the Escape is read would join it in one read, and
+    // the terminal parser takes ESC + ESC [ D as Escape and three letters.
+    tmux.wait_for("the editor closed", STEP, |s| !s.contains("Go to step"));
     // Back one step, and predicted versus actual of what it executed.
     tmux.keys(&["Left", "3"]);
     let screen = tmux.wait_text(&format!("step {}/{last}", last - 1), STEP);
@@ -324,7 +329,8 @@ fn an_edit_to_a_risky_action_is_asked_again_not_executed() {
 
     // No: nothing executed, the same question is open again.
     tmux.keys(&["n"]);
-    let screen = tmux.wait_text("choose again", STEP);
+    // The confirmation itself says "choose again": wait for the notice.
+    let screen = tmux.wait_text("not executed", STEP);
     assert!(screen.contains("waiting for you"), "{screen}");
     assert!(at_step(&screen, 1), "{screen}");
     assert!(!screen.contains("Risky action"), "{screen}");
