@@ -6,7 +6,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 
 use super::parse;
-use super::prompts::{Look, Prompts, Sight, action_description};
+use super::prompts::{Vision, Prompts, Sight, action_description};
 use super::roles::{
     Answer, CallRecord, ImaginedAction, ImaginedProposal, Policy, Proposal, Refinement, Refiner,
     Reward, RoleError, StepContext, ValueQuery, WorldModel,
@@ -43,8 +43,8 @@ impl LlmRole {
     }
 
     /// How this role's prompts show the page.
-    pub fn look(&self) -> Look {
-        Look {
+    pub fn vision(&self) -> Vision {
+        Vision {
             sight: self.sight,
             detail: self.detail,
         }
@@ -132,7 +132,7 @@ pub struct LlmPolicy(pub LlmRole);
 impl Policy for LlmPolicy {
     async fn propose(&self, ctx: &StepContext, n: u32) -> Answer<Vec<Proposal>> {
         let r = &self.0;
-        let messages = r.prompts.policy(ctx, &[], r.look());
+        let messages = r.prompts.policy(ctx, &[], r.vision());
         let (response, call) = r.ask("policy", messages, n, r.temperature).await?;
         let proposals = response
             .choices
@@ -152,7 +152,7 @@ impl Policy for LlmPolicy {
         n: u32,
     ) -> Answer<Vec<ImaginedProposal>> {
         let r = &self.0;
-        let messages = r.prompts.policy(ctx, chain, r.look());
+        let messages = r.prompts.policy(ctx, chain, r.vision());
         let (response, call) = r.ask("policy", messages, n, r.temperature).await?;
         let proposals = response
             .choices
@@ -172,7 +172,7 @@ pub struct LlmRefiner(pub LlmRole);
 impl Refiner for LlmRefiner {
     async fn refine(&self, ctx: &StepContext, candidates: &[Action]) -> Answer<Refinement> {
         let r = &self.0;
-        let messages = r.prompts.refiner(ctx, candidates, r.look());
+        let messages = r.prompts.refiner(ctx, candidates, r.vision());
         // One careful answer, not a sample.
         let (response, call) = r.ask("refiner", messages, 1, 0.0).await?;
         let raw = response.choices.into_iter().next().unwrap_or_default();
@@ -208,9 +208,9 @@ impl LlmWorldModel {
                 ImaginedAction::Said(words) => words.clone(),
             };
             r.prompts
-                .world_model_dreamer(ctx, chain, &description, r.look())
+                .world_model_dreamer(ctx, chain, &description, r.vision())
         } else {
-            r.prompts.world_model(ctx, chain, action, r.look())
+            r.prompts.world_model(ctx, chain, action, r.vision())
         };
         let (response, call) = r
             .ask("world_model", messages, samples, r.temperature)
@@ -260,7 +260,7 @@ impl Reward for LlmReward {
         samples: u32,
     ) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
-        let messages = r.prompts.reward(ctx, trajectory, r.look());
+        let messages = r.prompts.reward(ctx, trajectory, r.vision());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),
@@ -275,7 +275,7 @@ impl Reward for LlmReward {
         samples: u32,
     ) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
-        let messages = r.prompts.value(ctx, query, r.look());
+        let messages = r.prompts.value(ctx, query, r.vision());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),
@@ -290,7 +290,7 @@ impl Reward for LlmReward {
         samples: u32,
     ) -> Answer<Vec<ScoreSample>> {
         let r = &self.0;
-        let messages = r.prompts.rerank(ctx, action, r.look());
+        let messages = r.prompts.rerank(ctx, action, r.vision());
         let (response, call) = r.ask("reward", messages, samples, r.temperature).await?;
         Ok((
             response.choices.iter().map(|c| parse::score(c)).collect(),

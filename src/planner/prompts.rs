@@ -52,14 +52,14 @@ pub enum Sight {
 
 /// How a role looks at the page: which picture, and how closely.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Look {
+pub struct Vision {
     pub sight: Sight,
     pub detail: ImageDetail,
 }
 
-impl From<ImageDetail> for Look {
-    fn from(detail: ImageDetail) -> Look {
-        Look {
+impl From<ImageDetail> for Vision {
+    fn from(detail: ImageDetail) -> Vision {
+        Vision {
             sight: Sight::Screenshot,
             detail,
         }
@@ -98,13 +98,13 @@ impl Prompts {
     /// sees gets them with a line saying they belong to the task; a
     /// text-only one is told how many there are, so it does not read the
     /// objective's "this image" as pointing at the page.
-    fn objective_parts(&self, ctx: &StepContext, look: Look) -> Vec<Part> {
+    fn objective_parts(&self, ctx: &StepContext, vision: Vision) -> Vec<Part> {
         let mut parts = vec![Part::Text(self.objective(ctx))];
         let n = ctx.task_images.len();
         if n == 0 {
             return parts;
         }
-        if look.sight == Sight::TextOnly {
+        if vision.sight == Sight::TextOnly {
             parts.push(Part::Text(format!(
                 "The task also includes {n} image(s) that you cannot see here; go by the objective's words about them."
             )));
@@ -112,7 +112,7 @@ impl Prompts {
             parts.push(Part::Text(format!(
                 "The next {n} image(s) are part of the task, given with the objective (they are not the page)."
             )));
-            parts.extend(ctx.task_images.iter().map(|png| image(png, look.detail)));
+            parts.extend(ctx.task_images.iter().map(|png| image(png, vision.detail)));
         }
         parts
     }
@@ -120,28 +120,28 @@ impl Prompts {
     /// The page and its picture (the prefix every role that looks the same
     /// way shares), then the role's instructions; the caller appends what
     /// only its role sees.
-    fn prefix(&self, instructions: &str, ctx: &StepContext, look: Look) -> Vec<Part> {
+    fn prefix(&self, instructions: &str, ctx: &StepContext, vision: Vision) -> Vec<Part> {
         let mut parts = vec![Part::Text(self.page(ctx))];
-        parts.extend(self.picture(ctx, look));
+        parts.extend(self.picture(ctx, vision));
         parts.push(Part::Text(self.template(instructions).to_string()));
         parts
     }
 
-    /// The page's picture as `look` asks for it, with the note that explains
+    /// The page's picture as `vision` asks for it, with the note that explains
     /// a marked picture or the lack of one.
-    fn picture(&self, ctx: &StepContext, look: Look) -> Vec<Part> {
+    fn picture(&self, ctx: &StepContext, vision: Vision) -> Vec<Part> {
         let plain = || {
             ctx.screenshot
                 .iter()
-                .map(|png| image(png, look.detail))
+                .map(|png| image(png, vision.detail))
                 .collect()
         };
-        match look.sight {
+        match vision.sight {
             Sight::Screenshot => plain(),
             Sight::TextOnly => vec![Part::Text(self.template("page_text_only").to_string())],
             Sight::SetOfMark => match &ctx.observation.som_screenshot {
                 Some(shot) if !shot.png.is_empty() => vec![
-                    image(&Png(std::sync::Arc::new(shot.png.clone())), look.detail),
+                    image(&Png(std::sync::Arc::new(shot.png.clone())), vision.detail),
                     Part::Text(self.template("page_som").to_string()),
                 ],
                 _ => plain(),
@@ -155,11 +155,11 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         chain: &[ImaginedStep],
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
-        let mut parts = self.prefix("policy_system", ctx, look);
-        parts.extend(self.objective_parts(ctx, look));
+        let vision = vision.into();
+        let mut parts = self.prefix("policy_system", ctx, vision);
+        parts.extend(self.objective_parts(ctx, vision));
         if !chain.is_empty() {
             parts.push(Part::Text(self.fill(
                 "imagined",
@@ -173,11 +173,11 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         candidates: &[Action],
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
-        let mut parts = self.prefix("refiner_system", ctx, look);
-        parts.extend(self.objective_parts(ctx, look));
+        let vision = vision.into();
+        let mut parts = self.prefix("refiner_system", ctx, vision);
+        parts.extend(self.objective_parts(ctx, vision));
         let list = candidates
             .iter()
             .enumerate()
@@ -204,9 +204,9 @@ impl Prompts {
         ctx: &StepContext,
         chain: &[ImaginedStep],
         action: &ImaginedAction,
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let mut parts = self.prefix("world_model_system", ctx, look.into());
+        let mut parts = self.prefix("world_model_system", ctx, vision.into());
         let chain_block = if chain.is_empty() {
             String::new()
         } else {
@@ -244,16 +244,16 @@ impl Prompts {
         ctx: &StepContext,
         chain: &[ImaginedStep],
         description: &str,
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
+        let vision = vision.into();
         let mut parts = Vec::new();
         if let Some(png) = ctx
             .screenshot
             .as_ref()
-            .filter(|_| look.sight != Sight::TextOnly)
+            .filter(|_| vision.sight != Sight::TextOnly)
         {
-            parts.push(image(png, look.detail));
+            parts.push(image(png, vision.detail));
         }
         let earlier = if chain.is_empty() {
             String::new()
@@ -284,11 +284,11 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         trajectory: &[ImaginedStep],
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
-        let mut parts = self.prefix("reward_system", ctx, look);
-        parts.extend(self.objective_parts(ctx, look));
+        let vision = vision.into();
+        let mut parts = self.prefix("reward_system", ctx, vision);
+        parts.extend(self.objective_parts(ctx, vision));
         parts.push(Part::Text(self.fill(
             "reward_user",
             &[("trajectory", &chain_text(trajectory, &ctx.observation))],
@@ -302,11 +302,11 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         action: &Action,
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
-        let mut parts = self.prefix("rerank_system", ctx, look);
-        parts.extend(self.objective_parts(ctx, look));
+        let vision = vision.into();
+        let mut parts = self.prefix("rerank_system", ctx, vision);
+        parts.extend(self.objective_parts(ctx, vision));
         let target = describe_target(action, &ctx.observation)
             .map(|t| format!("It acts on {t}."))
             .unwrap_or_default();
@@ -325,20 +325,20 @@ impl Prompts {
         &self,
         ctx: &StepContext,
         query: &ValueQuery,
-        look: impl Into<Look>,
+        vision: impl Into<Vision>,
     ) -> Vec<Message> {
-        let look = look.into();
+        let vision = vision.into();
         let mut parts = vec![Part::Text(self.page(ctx))];
-        if !query.earlier.is_empty() && look.sight != Sight::TextOnly {
+        if !query.earlier.is_empty() && vision.sight != Sight::TextOnly {
             parts.push(Part::Text(format!(
                 "The next {} picture(s) show the pages the agent passed through just before this one, oldest first; the last picture is the current page.",
                 query.earlier.len()
             )));
-            parts.extend(query.earlier.iter().map(|png| image(png, look.detail)));
+            parts.extend(query.earlier.iter().map(|png| image(png, vision.detail)));
         }
-        parts.extend(self.picture(ctx, look));
+        parts.extend(self.picture(ctx, vision));
         parts.push(Part::Text(self.template("value_system").to_string()));
-        parts.extend(self.objective_parts(ctx, look));
+        parts.extend(self.objective_parts(ctx, vision));
         let task_type = match query.task_type {
             Some(TaskType::Info) => "information task (rule 1)",
             Some(TaskType::Navigation) => "navigation task (rule 2)",
@@ -494,7 +494,7 @@ mod tests {
             matches!(&parts[objective + 2], Part::Image { png, .. } if *png == cat),
             "the task's image right after the line that introduces it"
         );
-        let blind = p.policy(&c, &[], look(Sight::TextOnly));
+        let blind = p.policy(&c, &[], vision(Sight::TextOnly));
         assert!(
             !blind[0]
                 .parts
@@ -507,12 +507,12 @@ mod tests {
             text.contains("includes 1 image(s) that you cannot see"),
             "{text}"
         );
-        let without = p.policy(&ctx(), &[], look(Sight::TextOnly))[0].text();
+        let without = p.policy(&ctx(), &[], vision(Sight::TextOnly))[0].text();
         assert!(!without.contains("image(s)"), "{without}");
     }
 
-    fn look(sight: Sight) -> Look {
-        Look {
+    fn vision(sight: Sight) -> Vision {
+        Vision {
             sight,
             detail: ImageDetail::Auto,
         }
@@ -523,24 +523,24 @@ mod tests {
         let (p, c) = (Prompts::default(), ctx());
         let click = Action::Click { id: ElementId(3) };
         for m in [
-            p.policy(&c, &[], look(Sight::TextOnly)),
-            p.refiner(&c, std::slice::from_ref(&click), look(Sight::TextOnly)),
+            p.policy(&c, &[], vision(Sight::TextOnly)),
+            p.refiner(&c, std::slice::from_ref(&click), vision(Sight::TextOnly)),
             p.world_model(
                 &c,
                 &[],
                 &ImaginedAction::Real(click.clone()),
-                look(Sight::TextOnly),
+                vision(Sight::TextOnly),
             ),
-            p.reward(&c, &[], look(Sight::TextOnly)),
-            p.rerank(&c, &click, look(Sight::TextOnly)),
-            p.world_model_dreamer(&c, &[], "clicking", look(Sight::TextOnly)),
+            p.reward(&c, &[], vision(Sight::TextOnly)),
+            p.rerank(&c, &click, vision(Sight::TextOnly)),
+            p.world_model_dreamer(&c, &[], "clicking", vision(Sight::TextOnly)),
         ] {
             assert!(
                 m[0].parts.iter().all(|part| matches!(part, Part::Text(_))),
                 "{m:?}"
             );
         }
-        let text = p.policy(&c, &[], look(Sight::TextOnly))[0].text();
+        let text = p.policy(&c, &[], vision(Sight::TextOnly))[0].text();
         assert!(
             text.contains("THE PAGE IS GIVEN AS TEXT ONLY")
                 && text.contains("[3] [button] [Add to cart]"),
@@ -555,21 +555,21 @@ mod tests {
         let mut obs = (*c.observation).clone();
         obs.som_screenshot = Some(crate::domain::Screenshot { png: vec![9, 9, 9] });
         c.observation = Arc::new(obs);
-        let m = p.policy(&c, &[], look(Sight::SetOfMark));
+        let m = p.policy(&c, &[], vision(Sight::SetOfMark));
         let Part::Image { png, .. } = &m[0].parts[1] else {
             panic!("the picture follows the context: {m:?}");
         };
         assert_eq!(png.0.as_slice(), &[9, 9, 9], "the marked screenshot");
         assert!(m[0].text().contains("Set-of-Mark"), "{}", m[0].text());
-        let plain = p.policy(&c, &[], look(Sight::Screenshot));
+        let plain = p.policy(&c, &[], vision(Sight::Screenshot));
         assert!(!plain[0].text().contains("Set-of-Mark"));
-        let dreamer = p.world_model_dreamer(&c, &[], "clicking", look(Sight::SetOfMark));
+        let dreamer = p.world_model_dreamer(&c, &[], "clicking", vision(Sight::SetOfMark));
         assert!(
             matches!(&dreamer[0].parts[0], Part::Image { png, .. } if png.0.as_slice() == [1, 2]),
             "Dreamer-7B gets the plain screenshot"
         );
         // Without a marked picture in the step, the plain one and no note.
-        let fallback = p.policy(&ctx(), &[], look(Sight::SetOfMark));
+        let fallback = p.policy(&ctx(), &[], vision(Sight::SetOfMark));
         assert!(
             matches!(&fallback[0].parts[1], Part::Image { png, .. } if png.0.as_slice() == [1, 2])
         );

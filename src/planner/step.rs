@@ -168,12 +168,12 @@ impl StepPlan {
 
 /// Sends events when someone listens, and keeps the call records.
 #[derive(Clone)]
-struct Sink {
+struct StepLog {
     events: Emitter,
     calls: Arc<Mutex<Vec<CallRecord>>>,
 }
 
-impl Sink {
+impl StepLog {
     fn emit(&self, event: PlanEvent) {
         self.events.emit(event);
     }
@@ -205,7 +205,7 @@ pub async fn plan_step(
     ctx: &StepContext,
     events: Emitter,
 ) -> Result<StepPlan, PlanError> {
-    let sink = Sink {
+    let log = StepLog {
         events,
         calls: Arc::default(),
     };
@@ -213,13 +213,13 @@ pub async fn plan_step(
     let (proposals, records) = match roles.policy.propose(ctx, n).await {
         Ok(answer) => answer,
         Err(e) => {
-            sink.failed(&e);
+            log.failed(&e);
             return Err(PlanError::Propose(e));
         }
     };
-    sink.calls(records);
+    log.calls(records);
     let (mut candidates, unreadable) = rank(&proposals, settings.candidates);
-    sink.emit(PlanEvent::Proposed {
+    log.emit(PlanEvent::Proposed {
         candidates: candidates.clone(),
         samples: proposals.len(),
         unreadable,
@@ -230,18 +230,18 @@ pub async fn plan_step(
         ..StepPlan::default()
     };
     if candidates.is_empty() {
-        plan.calls = sink.take_calls();
+        plan.calls = log.take_calls();
         return Ok(plan);
     }
 
     if settings.planner.refines() && candidates.len() > 1 {
-        refine(roles, ctx, &mut candidates, &sink).await;
+        refine(roles, ctx, &mut candidates, &log).await;
     }
 
     if settings.planner.simulates() {
-        simulate_all(roles, settings, ctx, &mut candidates, &sink).await;
+        simulate_all(roles, settings, ctx, &mut candidates, &log).await;
     } else if settings.planner == PlannerKind::Rerank {
-        rerank(roles, settings, ctx, &mut candidates, &sink).await;
+        rerank(roles, settings, ctx, &mut candidates, &log).await;
     }
 
     plan.chosen = if settings.planner.reactive() {
@@ -250,7 +250,7 @@ pub async fn plan_step(
         choose(&candidates)
     };
     if let Some((i, decided_by)) = plan.chosen {
-        sink.emit(PlanEvent::Decided {
+        log.emit(PlanEvent::Decided {
             chosen: i,
             action: candidates[i].action.clone(),
             decided_by,
@@ -258,7 +258,7 @@ pub async fn plan_step(
         });
     }
     plan.candidates = candidates;
-    plan.calls = sink.take_calls();
+    plan.calls = log.take_calls();
     Ok(plan)
 }
 
@@ -308,7 +308,7 @@ fn choose_by_prior(candidates: &[Candidate]) -> Option<(usize, DecidedBy)> {
 
 /// The refiner sees the candidates shuffled (so position does not bias it),
 /// in an order fixed by the step's content so a replay asks the same thing.
-async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], sink: &Sink) {
+async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], log: &StepLog) {
     let order = shuffled(
         candidates.len(),
         seed(&[
@@ -323,7 +323,7 @@ async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], 
         .collect();
     match roles.refiner.refine(ctx, &shown).await {
         Ok((refinement, records)) => {
-            sink.calls(records);
+            log.calls(records);
             let kept: Vec<usize> = refinement
                 .keep
                 .iter()
@@ -338,14 +338,14 @@ async fn refine(roles: &Roles, ctx: &StepContext, candidates: &mut [Candidate], 
                 .filter(|&i| !candidates[i].refined_out)
                 .collect();
             kept_now.sort_unstable();
-            sink.emit(PlanEvent::Refined {
+            log.emit(PlanEvent::Refined {
                 kept: kept_now,
                 readable: refinement.readable,
             });
         }
         Err(e) => {
-            sink.failed(&e);
-            sink.emit(PlanEvent::Error {
+            log.failed(&e);
+            log.emit(PlanEvent::Error {
                 stage: ErrorStage::Refine,
                 message: format!("{e}; keeping every candidate"),
             });
@@ -369,23 +369,23 @@ impl ScoreCache {
         steps: &[ImaginedStep],
         samples: u32,
         rule: UnreadableRewards,
-        sink: &Sink,
+        log: &StepLog,
     ) -> ScoreFuture {
         let key = trajectory_key(steps);
         let mut map = lock(&self.inner);
         if let Some(f) = map.get(&key) {
             return f.clone();
         }
-        let (roles, ctx, steps, sink) = (roles.clone(), ctx.clone(), steps.to_vec(), sink.clone());
+        let (roles, ctx, steps, log) = (roles.clone(), ctx.clone(), steps.to_vec(), log.clone());
         let fut = async move {
             match roles.reward.score(&ctx, &steps, samples).await {
                 Ok((mut s, records)) => {
-                    sink.calls(records);
+                    log.calls(records);
                     ScoreSample::apply(&mut s, rule);
                     Ok(s)
                 }
                 Err(e) => {
-                    sink.failed(&e);
+                    log.failed(&e);
                     Err(e.to_string())
                 }
             }
@@ -410,7 +410,7 @@ async fn simulate_all(
     settings: &Settings,
     ctx: &StepContext,
     candidates: &mut [Candidate],
-    sink: &Sink,
+    log: &StepLog,
 ) {
     let cache = ScoreCache::default();
     let live: Vec<usize> = (0..candidates.len())
@@ -422,7 +422,7 @@ async fn simulate_all(
         async move {
             (
                 i,
-                simulate_candidate(roles, settings, ctx, i, &action, &cache, sink).await,
+                simulate_candidate(roles, settings, ctx, i, &action, &cache, log).await,
             )
         }
     });
@@ -441,17 +441,17 @@ async fn simulate_candidate(
     candidate: usize,
     action: &Action,
     cache: &ScoreCache,
-    sink: &Sink,
+    log: &StepLog,
 ) -> Vec<Trajectory> {
     let sims = settings.sims.max(1);
     let first = match roles.world_model.predict(ctx, &[], action, sims).await {
         Ok((changes, records)) => {
-            sink.calls(records);
+            log.calls(records);
             changes
         }
         Err(e) => {
-            sink.failed(&e);
-            sink.emit(PlanEvent::Failed {
+            log.failed(&e);
+            log.emit(PlanEvent::Failed {
                 candidate,
                 trajectory: None,
                 error: e.to_string(),
@@ -476,7 +476,7 @@ async fn simulate_candidate(
                 said: None,
                 change,
             };
-            sink.emit(PlanEvent::Imagined {
+            log.emit(PlanEvent::Imagined {
                 candidate,
                 trajectory: t,
                 step: step.clone(),
@@ -490,7 +490,7 @@ async fn simulate_candidate(
             )
         })
         .collect();
-    let sim = Sim {
+    let sim = Simulation {
         roles,
         ctx,
         candidate,
@@ -499,7 +499,7 @@ async fn simulate_candidate(
         unreadable: settings.unreadable_rewards,
         base: 0,
         cache,
-        sink,
+        log,
     };
     let jobs = identical(trajectories).into_iter().map(|g| grow(sim, g));
     let mut grown: Group = join_all(jobs).await.into_iter().flatten().collect();
@@ -515,7 +515,7 @@ type Group = Vec<(usize, Trajectory)>;
 
 /// What growing one candidate's trajectories shares.
 #[derive(Clone, Copy)]
-struct Sim<'a> {
+struct Simulation<'a> {
     roles: &'a Roles,
     ctx: &'a StepContext,
     candidate: usize,
@@ -526,7 +526,7 @@ struct Sim<'a> {
     /// depth keeps the score of one that could not be extended).
     base: usize,
     cache: &'a ScoreCache,
-    sink: &'a Sink,
+    log: &'a StepLog,
 }
 
 /// Splits trajectories into groups whose imagined steps are identical.
@@ -548,7 +548,7 @@ fn identical(trajectories: Group) -> Vec<Group> {
 /// request per imagined step, with n = their number, the way the S
 /// trajectories of a candidate share their first world-model request; where
 /// the samples differ the group splits and each part goes on at once.
-fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
+fn grow<'a>(sim: Simulation<'a>, mut group: Group) -> BoxFuture<'a, Group> {
     async move {
         let Some((_, first)) = group.first() else {
             return group;
@@ -563,11 +563,11 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
         let n = group.len() as u32;
         let proposals = match sim.roles.policy.imagine_next(sim.ctx, &chain, n).await {
             Ok((proposals, records)) => {
-                sim.sink.calls(records);
+                sim.log.calls(records);
                 proposals
             }
             Err(e) => {
-                sim.sink.failed(&e);
+                sim.log.failed(&e);
                 for (t, trajectory) in &mut group {
                     fail(
                         sim,
@@ -594,7 +594,7 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
                     // here. It stays in the trajectory as an unreadable step,
                     // so the views show where imagining stopped; the
                     // trajectory is still scored on what it has.
-                    sim.sink.emit(PlanEvent::Error {
+                    sim.log.emit(PlanEvent::Error {
                         stage: ErrorStage::Imagine,
                         message: format!(
                             "candidate {}, trajectory {t}: unreadable imagined action",
@@ -606,7 +606,7 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
                         said: None,
                         change: String::new(),
                     };
-                    sim.sink.emit(PlanEvent::Imagined {
+                    sim.log.emit(PlanEvent::Imagined {
                         candidate: sim.candidate,
                         trajectory: t,
                         step: step.clone(),
@@ -633,7 +633,7 @@ fn grow<'a>(sim: Sim<'a>, mut group: Group) -> BoxFuture<'a, Group> {
 /// (one request, n = members), then each resulting group grown further. An
 /// action in words reaches the world model as its sentence.
 async fn imagine(
-    sim: Sim<'_>,
+    sim: Simulation<'_>,
     chain: &[ImaginedStep],
     action: ImaginedAction,
     mut members: Group,
@@ -651,11 +651,11 @@ async fn imagine(
         None => Vec::new(),
         Some(prediction) => match prediction {
             Ok((changes, records)) => {
-                sim.sink.calls(records);
+                sim.log.calls(records);
                 changes
             }
             Err(e) => {
-                sim.sink.failed(&e);
+                sim.log.failed(&e);
                 for (t, trajectory) in &mut members {
                     fail(sim, *t, trajectory, FailureCause::Predict, e.to_string());
                 }
@@ -670,7 +670,7 @@ async fn imagine(
             ImaginedAction::Real(a) => ImaginedStep::acting(a.clone(), change),
             ImaginedAction::Said(words) => ImaginedStep::saying(words.clone(), change),
         };
-        sim.sink.emit(PlanEvent::Imagined {
+        sim.log.emit(PlanEvent::Imagined {
             candidate: sim.candidate,
             trajectory: *t,
             step: step.clone(),
@@ -682,7 +682,7 @@ async fn imagine(
 }
 
 /// Scores every trajectory of `group` that gained a step (identical ones once).
-async fn score_group(sim: Sim<'_>, mut group: Group) -> Group {
+async fn score_group(sim: Simulation<'_>, mut group: Group) -> Group {
     let jobs = group
         .iter_mut()
         .filter(|(_, trajectory)| trajectory.steps.len() > sim.base)
@@ -692,8 +692,8 @@ async fn score_group(sim: Sim<'_>, mut group: Group) -> Group {
 }
 
 /// Marks a trajectory failed by `cause`, and says so.
-fn fail(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory, cause: FailureCause, error: String) {
-    sim.sink.emit(PlanEvent::Failed {
+fn fail(sim: Simulation<'_>, t: usize, trajectory: &mut Trajectory, cause: FailureCause, error: String) {
+    sim.log.emit(PlanEvent::Failed {
         candidate: sim.candidate,
         trajectory: Some(t),
         error: error.clone(),
@@ -703,7 +703,7 @@ fn fail(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory, cause: FailureCause
     trajectory.error = Some(error);
 }
 
-async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
+async fn score(sim: Simulation<'_>, t: usize, trajectory: &mut Trajectory) {
     if trajectory.state == TrajectoryState::Failed {
         return;
     }
@@ -714,11 +714,11 @@ async fn score(sim: Sim<'_>, t: usize, trajectory: &mut Trajectory) {
         &trajectory.steps,
         sim.samples.max(1),
         sim.unreadable,
-        sim.sink,
+        sim.log,
     );
     match fut.await {
         Ok(s) => {
-            sim.sink.emit(PlanEvent::Scored {
+            sim.log.emit(PlanEvent::Scored {
                 candidate: sim.candidate,
                 trajectory: Some(t),
                 samples: s.clone(),
@@ -735,7 +735,7 @@ async fn rerank(
     settings: &Settings,
     ctx: &StepContext,
     candidates: &mut [Candidate],
-    sink: &Sink,
+    log: &StepLog,
 ) {
     let live: Vec<usize> = (0..candidates.len())
         .filter(|&i| !candidates[i].refined_out)
@@ -755,9 +755,9 @@ async fn rerank(
     for (i, result) in join_all(jobs).await {
         match result {
             Ok((mut samples, records)) => {
-                sink.calls(records);
+                log.calls(records);
                 ScoreSample::apply(&mut samples, settings.unreadable_rewards);
-                sink.emit(PlanEvent::Scored {
+                log.emit(PlanEvent::Scored {
                     candidate: i,
                     trajectory: None,
                     samples: samples.clone(),
@@ -765,8 +765,8 @@ async fn rerank(
                 candidates[i].direct_samples = samples;
             }
             Err(e) => {
-                sink.failed(&e);
-                sink.emit(PlanEvent::Failed {
+                log.failed(&e);
+                log.emit(PlanEvent::Failed {
                     candidate: i,
                     trajectory: None,
                     error: e.to_string(),
@@ -787,7 +787,7 @@ pub async fn expand_depth(
     only: Option<usize>,
     events: Emitter,
 ) {
-    let sink = Sink {
+    let log = StepLog {
         events,
         calls: Arc::default(),
     };
@@ -806,7 +806,7 @@ pub async fn expand_depth(
             .collect();
         for group in identical(open) {
             let base = group[0].1.steps.len();
-            let sim = Sim {
+            let sim = Simulation {
                 roles,
                 ctx,
                 candidate: i,
@@ -815,7 +815,7 @@ pub async fn expand_depth(
                 unreadable: settings.unreadable_rewards,
                 base,
                 cache: &cache,
-                sink: &sink,
+                log: &log,
             };
             jobs.push(grow(sim, group).map(move |g| (i, g)));
         }
@@ -827,14 +827,14 @@ pub async fn expand_depth(
     }
     plan.chosen = choose(&plan.candidates);
     if let Some((i, decided_by)) = plan.chosen {
-        sink.emit(PlanEvent::Decided {
+        log.emit(PlanEvent::Decided {
             chosen: i,
             action: plan.candidates[i].action.clone(),
             decided_by,
             value: plan.candidates[i].value(),
         });
     }
-    plan.calls.extend(sink.take_calls());
+    plan.calls.extend(log.take_calls());
 }
 
 /// FNV-1a over the parts, each ended by a 0 byte (so `["ab", "c"]` and
