@@ -6,7 +6,7 @@ use std::sync::Arc;
 use async_trait::async_trait;
 
 use super::parse;
-use super::prompts::{Vision, Prompts, Sight, action_description};
+use super::prompts::{Prompts, Sight, Vision, action_description};
 use super::roles::{
     Answer, CallRecord, ImaginedAction, ImaginedProposal, Policy, Proposal, Refinement, Refiner,
     Reward, RoleError, StepContext, ValueQuery, WorldModel,

@@ -692,7 +692,13 @@ async fn score_group(sim: Simulation<'_>, mut group: Group) -> Group {
 }
 
 /// Marks a trajectory failed by `cause`, and says so.
-fn fail(sim: Simulation<'_>, t: usize, trajectory: &mut Trajectory, cause: FailureCause, error: String) {
+fn fail(
+    sim: Simulation<'_>,
+    t: usize,
+    trajectory: &mut Trajectory,
+    cause: FailureCause,
+    error: String,
+) {
     sim.log.emit(PlanEvent::Failed {
         candidate: sim.candidate,
         trajectory: Some(t),
