@@ -26,7 +26,9 @@ use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::llm::{OpenAiCompatible, OpenAiConfig, Png};
 use dreamscope::planner::llm_roles::{LlmPolicy, LlmRefiner, LlmReward, LlmRole, LlmWorldModel};
 use dreamscope::planner::prompts::Prompts;
-use dreamscope::planner::{RoleNames, Roles, Settings, StepContext, expand_depth, plan_step};
+use dreamscope::planner::{
+    RoleDescriptions, Roles, Settings, StepContext, expand_depth, plan_step,
+};
 
 fn pages_dir() -> PathBuf {
     std::env::var_os("DREAMSCOPE_PAGES")
@@ -152,7 +154,7 @@ fn plan_roles(server: &ScriptedServer) -> Roles {
         world_model: Arc::new(LlmWorldModel(role.clone())),
         reward: Arc::new(LlmReward(role.clone())),
         judge: Arc::new(dreamscope::judge::LlmJudge::new(role)),
-        describe: RoleNames::default(),
+        describe: RoleDescriptions::default(),
         som: false,
     }
 }
@@ -687,10 +689,10 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
         let total = started.elapsed();
         // The inspector's replay: what showing the last step costs (the
         // worst key press: every event before it is applied).
-        let mut book = dreamscope::app::replay::Book::new(session);
+        let mut book = dreamscope::app::replay::ReplayIndex::new(session);
         let config = dreamscope::app::Config {
             task: "Buy the cheapest red running shoes in size 42".into(),
-            policy: dreamscope::planner::gate::GatePolicy::for_start(
+            gate: dreamscope::planner::gate::GateRules::for_start(
                 dreamscope::planner::gate::Autonomy::Auto,
                 "http://127.0.0.1:9/",
                 &[],
@@ -854,7 +856,7 @@ fn replay_bench() -> Result<(), Box<dyn std::error::Error>> {
         }
         rec.record_at(
             step,
-            &PlanEvent::Decided {
+            &PlanEvent::Chosen {
                 chosen: 0,
                 action: actions[0].clone(),
                 decided_by: DecidedBy::Value,
@@ -1023,10 +1025,10 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
         Screenshot, Trajectory, TrajectoryState, Verdict,
     };
     use dreamscope::planner::PlanEvent;
-    use dreamscope::planner::gate::{Autonomy, GatePolicy};
+    use dreamscope::planner::gate::{Autonomy, GateRules};
     use dreamscope::tui::highlight::Highlighter;
     use dreamscope::tui::theme::Theme;
-    use dreamscope::tui::view::{Look, render};
+    use dreamscope::tui::view::{ViewContext, render};
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
     use ratatui_textarea::{Input, Key};
@@ -1086,9 +1088,9 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let config = app::Config {
         task: "Find the page of the Voltra Portable Charger".into(),
-        policy: GatePolicy::for_start(Autonomy::Manual, "http://127.0.0.1:1/", &[]),
+        gate: GateRules::for_start(Autonomy::Manual, "http://127.0.0.1:1/", &[]),
         settings: dreamscope::planner::Settings::default(),
-        models: dreamscope::planner::RoleNames::default(),
+        models: dreamscope::planner::RoleDescriptions::default(),
         keymap: Keymap::default(),
         read_only: false,
     };
@@ -1103,7 +1105,7 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
             samples: 100,
             unreadable: 0,
         },
-        PlanEvent::Decided {
+        PlanEvent::Chosen {
             chosen: 0,
             action: Action::Click { id: ElementId(1) },
             decided_by: DecidedBy::Value,
@@ -1119,7 +1121,7 @@ fn frame_bench(frames: usize) -> Result<(), Box<dyn std::error::Error>> {
     app::update(&mut state, Msg::Resize { width, height });
     let theme = Theme::default();
     let highlighter = Highlighter::new(theme.syntax.as_deref());
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,

@@ -20,7 +20,7 @@ use dreamscope::explore::seeds::{Seed, parse_seeds};
 use dreamscope::explore::store::{Manifest, Store};
 use dreamscope::explore::walk::{Preferences, WalkMemory, choose};
 use dreamscope::explore::{ExploreSettings, Explorer, Run};
-use dreamscope::planner::gate::{Autonomy, GatePolicy};
+use dreamscope::planner::gate::{Autonomy, GateRules};
 use dreamscope::sandbox::Site;
 use dreamscope::shard::Shard;
 use serde_json::{Value, json};
@@ -235,7 +235,7 @@ static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 /// What a walk's next draw picks on `page` (any interaction) for `n` repeatable seeds:
 /// `interaction role "name"` per draw.
 fn draws(page: &Observation, n: u64) -> Vec<String> {
-    let gate = GatePolicy::for_start(Autonomy::Auto, &page.url, &[]);
+    let gate = GateRules::for_start(Autonomy::Auto, &page.url, &[]);
     let every = "click=1,hover=1,type=1,select=1".parse().unwrap();
     (0..n)
         .filter_map(|seed| {
@@ -583,7 +583,7 @@ async fn a_comment_a_walk_typed_is_never_submitted_by_its_next_click() {
         .await;
     let typed = v.observe().await;
     find(&typed, "button", "Comment");
-    let gate = GatePolicy::for_start(Autonomy::Auto, &post, &[]);
+    let gate = GateRules::for_start(Autonomy::Auto, &post, &[]);
     let clicks = "click=1".parse().unwrap();
     let submit = (0..400u64).find_map(|seed| {
         let mut rng = fastrand::Rng::with_seed(seed);

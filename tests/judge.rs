@@ -11,7 +11,7 @@ use crate::common;
 use std::path::{Path, PathBuf};
 
 use common::{dreamscope, stderr};
-use dreamscope::app::replay::Book;
+use dreamscope::app::replay::ReplayIndex;
 use dreamscope::judge::Label;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::session::Session;
@@ -157,7 +157,7 @@ async fn judged_claims_land_in_the_journal_and_a_second_judging_keeps_both() {
     let session = Session::open(&dir).unwrap();
     let config = dreamscope::app::Config {
         task: session.meta.task.clone(),
-        policy: dreamscope::planner::gate::GatePolicy::for_start(
+        gate: dreamscope::planner::gate::GateRules::for_start(
             dreamscope::planner::gate::Autonomy::Manual,
             &session.meta.start_url,
             &[],
@@ -167,7 +167,7 @@ async fn judged_claims_land_in_the_journal_and_a_second_judging_keeps_both() {
         keymap: dreamscope::app::Keymap::default(),
         read_only: true,
     };
-    let mut book = Book::new(JudgedBeside::new(session));
+    let mut book = ReplayIndex::new(JudgedBeside::new(session));
     let mut state = book.state_at(config, step + 1, None, None);
     assert_eq!(state.comparison.as_ref().map(|c| c.0), Some(step));
     assert_eq!(state.judged.len(), 2, "both judgements of step {step}");
@@ -215,7 +215,7 @@ fn render(state: &dreamscope::app::State) -> String {
     use ratatui::backend::TestBackend;
     let theme = dreamscope::tui::theme::Theme::default();
     let highlighter = dreamscope::tui::highlight::Highlighter::plain();
-    let look = dreamscope::tui::view::Look {
+    let look = dreamscope::tui::view::ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,

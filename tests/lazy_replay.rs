@@ -11,9 +11,9 @@ use crate::common;
 use std::path::{Path, PathBuf};
 
 use common::{dreamscope, stderr};
-use dreamscope::app::replay::Book;
+use dreamscope::app::replay::ReplayIndex;
 use dreamscope::app::{Config, State};
-use dreamscope::planner::gate::{Autonomy, GatePolicy};
+use dreamscope::planner::gate::{Autonomy, GateRules};
 use dreamscope::planner::report::{RunSummary, StepReport};
 use dreamscope::planner::{PlanEvent, StepEvent};
 use dreamscope::session::Session;
@@ -68,7 +68,7 @@ fn kind(line: &serde_json::Value) -> &str {
 fn config() -> Config {
     Config {
         task: "t".into(),
-        policy: GatePolicy::for_start(Autonomy::Auto, "http://127.0.0.1:9/", &[]),
+        gate: GateRules::for_start(Autonomy::Auto, "http://127.0.0.1:9/", &[]),
         settings: dreamscope::planner::Settings::default(),
         models: Default::default(),
         keymap: Default::default(),
@@ -146,8 +146,8 @@ fn the_format_1_example_replays_what_its_lines_record() {
 fn the_inspector_shows_each_step_of_the_example_as_a_replay_of_every_event_does() {
     let s = Session::open(&example()).unwrap();
     let events: Vec<StepEvent> = s.entries().into_iter().map(StepEvent::from).collect();
-    let mut whole = Book::new(events);
-    let mut lazy = Book::new(s);
+    let mut whole = ReplayIndex::new(events);
+    let mut lazy = ReplayIndex::new(s);
     assert_eq!(lazy.last(), whole.last());
     assert!(lazy.last() >= 3, "the example has steps");
     for step in (1..=lazy.last()).rev().chain(1..=lazy.last()) {
@@ -190,8 +190,8 @@ fn an_event_of_a_kind_this_build_does_not_know_is_skipped_not_fatal() {
     assert_eq!(s.len(), whole.len() + 1, "indexed like any line");
     assert_eq!(s.entries().len(), whole.len(), "and left out when decoded");
     assert_eq!(s.step_count(), whole.step_count());
-    let mut lazy = Book::new(s);
-    let mut known = Book::new(whole);
+    let mut lazy = ReplayIndex::new(s);
+    let mut known = ReplayIndex::new(whole);
     for step in 1..=known.last() {
         same_state(
             &lazy.state_at(config(), step, None, None),
@@ -316,7 +316,7 @@ fn a_format_1_journal_is_read_into_the_steps_the_run_loop_stamps_now() {
         );
     }
     // The inspector shows each judgement beside the comparison it judges.
-    let mut book = Book::new(dreamscope::session::judged_replay::JudgedBeside::new(s));
+    let mut book = ReplayIndex::new(dreamscope::session::judged_replay::JudgedBeside::new(s));
     for step in [1, 2] {
         let state = book.state_at(config(), step + 1, None, None);
         assert_eq!(state.comparison.as_ref().map(|c| c.0), Some(step));
@@ -331,8 +331,8 @@ fn a_format_1_journal_is_read_into_the_steps_the_run_loop_stamps_now() {
 fn the_inspector_shows_each_step_of_the_format_1_fixture_as_a_replay_of_every_event_does() {
     let s = Session::open(&fixture_v1()).unwrap();
     let events: Vec<StepEvent> = s.entries().into_iter().map(StepEvent::from).collect();
-    let mut whole = Book::new(events);
-    let mut lazy = Book::new(s);
+    let mut whole = ReplayIndex::new(events);
+    let mut lazy = ReplayIndex::new(s);
     assert_eq!((lazy.last(), whole.last()), (3, 3));
     for step in (1..=3).rev().chain(1..=3) {
         let a = lazy.state_at(config(), step, None, None);
@@ -561,7 +561,7 @@ fn a_format_2_journal_puts_each_event_in_its_step_whatever_the_order() {
     }
     // The inspector: each comparison carries its step, each judgement is
     // shown beside it.
-    let mut book = Book::new(dreamscope::session::judged_replay::JudgedBeside::new(
+    let mut book = ReplayIndex::new(dreamscope::session::judged_replay::JudgedBeside::new(
         Session::open(&dir).unwrap(),
     ));
     for step in [2, 3] {

@@ -14,7 +14,7 @@ use dreamscope::domain::{Action, DecidedBy, Element, ElementId, Observation, Unr
 use dreamscope::llm::Png;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::planner::Emitter;
-use dreamscope::planner::gate::{Autonomy, GatePolicy};
+use dreamscope::planner::gate::{Autonomy, GateRules};
 use dreamscope::planner::run::{RunConfig, RunStatus, StepReport, run};
 use dreamscope::planner::{PlannerKind, Roles, Settings, StepContext, plan_step};
 use dreamscope::session::{
@@ -78,7 +78,7 @@ async fn run_on_chain(
         task: "Read every page".into(),
         start_url: start.clone(),
         settings: small(),
-        gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Auto, &start, &[]),
         max_steps,
         task_images: Default::default(),
     };

@@ -13,7 +13,7 @@ use dreamscope::llm::Png;
 use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::planner::decide::{Decider, Decision, DecisionPoint};
 use dreamscope::planner::event::FailureCause;
-use dreamscope::planner::gate::{Autonomy, GatePolicy, GateVerdict};
+use dreamscope::planner::gate::{Autonomy, GateRules, GateVerdict};
 use dreamscope::planner::run::{RunConfig, RunStatus, run, run_with};
 use dreamscope::planner::{Emitter, StepEvent};
 use dreamscope::planner::{
@@ -570,7 +570,7 @@ async fn guarded_autonomy_stops_before_placing_an_order() {
         task: "Buy the items in the cart".into(),
         start_url: start.clone(),
         settings: Settings::default(),
-        gate: GatePolicy::for_start(Autonomy::Guarded, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Guarded, &start, &[]),
         max_steps: 5,
         task_images: Default::default(),
     };
@@ -620,7 +620,7 @@ async fn three_unreadable_proposals_in_a_row_end_the_run() {
         task: "Do something".into(),
         start_url: start.clone(),
         settings: Settings::default(),
-        gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 10,
         task_images: Default::default(),
     };
@@ -673,7 +673,7 @@ async fn a_person_s_decisions_are_carried_out_and_streamed_in_order() {
             planner: PlannerKind::Reactive,
             ..Settings::default()
         },
-        gate: GatePolicy::for_start(Autonomy::Manual, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Manual, &start, &[]),
         max_steps: 5,
         task_images: Default::default(),
     };

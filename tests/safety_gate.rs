@@ -20,7 +20,7 @@ use common::{dreamscope, find, stderr};
 use dreamscope::browser::{Browser, BrowserOptions, CdpBrowser, ObserveOptions, find_chromium};
 use dreamscope::domain::{Action, Observation};
 use dreamscope::llm::scripted::{Rule, Script, ScriptedRequest, ScriptedServer};
-use dreamscope::planner::gate::{self, Autonomy, GatePolicy, GateVerdict};
+use dreamscope::planner::gate::{self, Autonomy, GateRules, GateVerdict};
 use dreamscope::sandbox::{SandboxServer, Site};
 use serde_json::{Value, json};
 
@@ -743,7 +743,7 @@ async fn dialog_enter_asks(
         keys: "Enter".into(),
     };
     let effects = b.effects(&enter).await.expect("effects are read");
-    let policy = GatePolicy::for_start(Autonomy::Guarded, base, &[]);
+    let policy = GateRules::for_start(Autonomy::Guarded, base, &[]);
     let verdict = gate::assess(&enter, &dialog, Some(&effects), &[], None, &policy);
     eprintln!("dialog on {url}: {effects:?} -> {verdict:?}");
     let dialog_seen = effects.dialog.as_ref().is_some_and(|d| d.focused.is_some());
@@ -1037,7 +1037,7 @@ async fn selects_that_submit_and_a_focused_script_link(b: &CdpBrowser) {
     let fixtures = common::fixture_server().await;
     let url = fixtures.url("/fixtures/autosubmit.html");
     let page = open(b, &url).await;
-    let policy = GatePolicy::for_start(Autonomy::Guarded, &url, &[]);
+    let policy = GateRules::for_start(Autonomy::Guarded, &url, &[]);
     let judge =
         |action: &Action, effects| gate::assess(action, &page, Some(effects), &[], None, &policy);
 
@@ -1102,7 +1102,7 @@ async fn focus_out_of_sight_and_formless_selects_that_act_on_change_ask() {
     let fixtures = common::fixture_server().await;
     let url = fixtures.url("/fixtures/hidden_focus.html");
     open(&b, &url).await;
-    let policy = GatePolicy::for_start(Autonomy::Guarded, &url, &[]);
+    let policy = GateRules::for_start(Autonomy::Guarded, &url, &[]);
     let enter = Action::Press {
         keys: "Enter".into(),
     };

@@ -26,7 +26,7 @@ use dreamscope::llm::scripted::{Rule, Script, ScriptedServer};
 use dreamscope::llm::{ApiKey, OpenAiCompatible, OpenAiConfig};
 use dreamscope::planner::Emitter;
 use dreamscope::planner::decide::{Decision, GateDecider};
-use dreamscope::planner::gate::{Autonomy, GatePolicy, GateVerdict};
+use dreamscope::planner::gate::{Autonomy, GateRules, GateVerdict};
 use dreamscope::planner::llm_roles::{LlmPolicy, LlmRefiner, LlmReward, LlmRole, LlmWorldModel};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::planner::report::{
@@ -34,7 +34,7 @@ use dreamscope::planner::report::{
     TrajectoryReport,
 };
 use dreamscope::planner::run::{RunConfig, run_with};
-use dreamscope::planner::{PlanEvent, PlannerKind, RoleNames, Roles, Settings};
+use dreamscope::planner::{PlanEvent, PlannerKind, RoleDescriptions, Roles, Settings};
 use dreamscope::sandbox::{SandboxServer, Site};
 use dreamscope::session::intrinsic::{EvalSettings, IntrinsicState, evaluate};
 use dreamscope::session::mask::Masker;
@@ -348,7 +348,7 @@ fn scripted_roles(server: &ScriptedServer, key: Option<&str>) -> Roles {
         world_model: Arc::new(LlmWorldModel(role.clone())),
         reward: Arc::new(LlmReward(role.clone())),
         judge: Arc::new(dreamscope::judge::LlmJudge::new(role)),
-        describe: RoleNames::default(),
+        describe: RoleDescriptions::default(),
         som: false,
     }
 }
@@ -408,7 +408,7 @@ async fn a_typed_password_never_reaches_the_session() {
             horizon: 1,
             ..Settings::default()
         },
-        gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 1,
         task_images: Default::default(),
     };
@@ -902,7 +902,7 @@ async fn record_the_example_session() {
             horizon: 1,
             ..Settings::default()
         },
-        gate: GatePolicy::for_start(Autonomy::Auto, &start, &[]),
+        gate: GateRules::for_start(Autonomy::Auto, &start, &[]),
         max_steps: 5,
         task_images: Default::default(),
     };

@@ -21,7 +21,7 @@ pub use state::{
 
 use crate::domain::{Action, ActionEffects, DecidedBy};
 use crate::planner::PlanEvent;
-use crate::planner::decide::{Decision, HaltStatus, Proposed, planner_reason, unvalued};
+use crate::planner::decide::{Decision, HaltStatus, Recommendation, planner_reason, unvalued};
 use crate::planner::gate::{Autonomy, GateVerdict};
 use crate::planner::remote_decider::Instruction;
 
@@ -43,7 +43,7 @@ pub enum Msg {
     /// candidate's action triggers (index-aligned with the candidates).
     Asked {
         step: u32,
-        proposed: Option<Proposed>,
+        proposed: Option<Recommendation>,
         effects: Vec<ActionEffects>,
     },
     /// What the pick holding `ticket` triggers, as the browser read it.
@@ -56,7 +56,7 @@ pub enum Msg {
     /// the planner's proposal after it.
     WorkDone {
         step: u32,
-        proposed: Option<Proposed>,
+        proposed: Option<Recommendation>,
     },
     Key(Input),
     Mouse {
@@ -183,7 +183,7 @@ pub fn update(state: &mut State, msg: Msg) -> Vec<Effect> {
 /// with the planner's reason, so taking it before the plan is in would
 /// select, judge or approve on a half-told step. A question with a proposal
 /// comes from a plan that chose a candidate, whose last planning event is
-/// `Decided`; one without, from a plan that chose none, after its
+/// `Chosen`; one without, from a plan that chose none, after its
 /// `Proposed` (a step whose proposals could not be read is planned again
 /// without a question).
 fn ask_pending(state: &mut State) -> Vec<Effect> {
@@ -204,12 +204,12 @@ fn ask_pending(state: &mut State) -> Vec<Effect> {
 
 /// Whether the person must answer: manual (or paused) always, otherwise
 /// only when the gate does not let the proposal through on its own.
-fn must_ask(state: &State, proposed: &Option<Proposed>) -> bool {
+fn must_ask(state: &State, proposed: &Option<Recommendation>) -> bool {
     state.paused
         || state.autonomy() == Autonomy::Manual
         || !matches!(
             proposed,
-            Some(Proposed {
+            Some(Recommendation {
                 verdict: GateVerdict::Execute,
                 ..
             })
@@ -219,7 +219,7 @@ fn must_ask(state: &State, proposed: &Option<Proposed>) -> bool {
 fn asked(
     state: &mut State,
     step: u32,
-    proposed: Option<Proposed>,
+    proposed: Option<Recommendation>,
     effects: Vec<ActionEffects>,
 ) -> Vec<Effect> {
     if step != state.step || state.config.read_only {
@@ -327,7 +327,7 @@ fn carry_out(state: &mut State, pick: Pick) -> Vec<Effect> {
 /// person's yes unless they gave it already, the rest is executed.
 fn judge_pick(state: &mut State, pick: Pick, effects: Option<&ActionEffects>) -> Vec<Effect> {
     let judgement = match &state.observation {
-        Some(obs) => pick::judge(&pick.action, obs, effects, &state.config.policy),
+        Some(obs) => pick::judge(&pick.action, obs, effects, &state.config.gate),
         None => Judgement::Clear,
     };
     match judgement {

@@ -5,7 +5,7 @@
 //! and each candidate shows the risks the gate would name for it.
 
 use crate::domain::{Action, ActionEffects, DecidedBy, Observation};
-use crate::planner::gate::{self, Autonomy, GatePolicy, GateVerdict};
+use crate::planner::gate::{self, Autonomy, GateRules, GateVerdict};
 
 /// What the gate makes of one action a person may pick.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -38,20 +38,20 @@ pub fn judge(
     action: &Action,
     obs: &Observation,
     effects: Option<&ActionEffects>,
-    policy: &GatePolicy,
+    rules: &GateRules,
 ) -> Judgement {
-    // Refusals are the run's own policy's: auto, for one, refuses leaving the
+    // Refusals are the run's own rules': auto, for one, refuses leaving the
     // allowed domains where guarded asks.
-    if let GateVerdict::Refuse { reason } = gate::assess(action, obs, effects, &[], None, policy) {
+    if let GateVerdict::Refuse { reason } = gate::assess(action, obs, effects, &[], None, rules) {
         return Judgement::Refused(reason);
     }
     // Risks are named by guarded's rules whatever the autonomy: manual asks
     // about everything and auto about nothing, yet a person about to execute
     // an action should hear what it may do. No `chosen`: the planner's doubts
     // are about its own choice, not about a person's.
-    let guarded = GatePolicy {
+    let guarded = GateRules {
         autonomy: Autonomy::Guarded,
-        ..policy.clone()
+        ..rules.clone()
     };
     match gate::assess(action, obs, effects, &[], None, &guarded) {
         GateVerdict::Execute => Judgement::Clear,
@@ -126,15 +126,15 @@ mod tests {
         }
     }
 
-    fn policy(autonomy: Autonomy) -> GatePolicy {
-        GatePolicy::for_start(autonomy, "http://127.0.0.1:1/", &[])
+    fn rules(autonomy: Autonomy) -> GateRules {
+        GateRules::for_start(autonomy, "http://127.0.0.1:1/", &[])
     }
 
     #[test]
     fn enter_in_a_harmless_field_is_risky_by_the_form_it_submits() {
         let action = Action::parse("type [1] [12345] [1]").unwrap();
         let obs = checkout();
-        let p = policy(Autonomy::Guarded);
+        let p = rules(Autonomy::Guarded);
         assert_eq!(judge(&action, &obs, None, &p), Judgement::Clear);
         let Judgement::Risky(reasons) = judge(&action, &obs, Some(&enter_places_the_order()), &p)
         else {
@@ -154,7 +154,7 @@ mod tests {
         for autonomy in [Autonomy::Manual, Autonomy::Guarded, Autonomy::Auto] {
             assert!(
                 matches!(
-                    judge(&enter, &obs, Some(&effects), &policy(autonomy)),
+                    judge(&enter, &obs, Some(&effects), &rules(autonomy)),
                     Judgement::Risky(_)
                 ),
                 "{autonomy:?}"
@@ -162,11 +162,11 @@ mod tests {
         }
         let away = Action::Click { id: ElementId(2) };
         assert!(matches!(
-            judge(&away, &obs, None, &policy(Autonomy::Guarded)),
+            judge(&away, &obs, None, &rules(Autonomy::Guarded)),
             Judgement::Risky(_)
         ));
         assert!(matches!(
-            judge(&away, &obs, None, &policy(Autonomy::Auto)),
+            judge(&away, &obs, None, &rules(Autonomy::Auto)),
             Judgement::Refused(_)
         ));
     }
@@ -174,7 +174,7 @@ mod tests {
     #[test]
     fn a_local_file_is_refused_and_a_stop_is_clear() {
         let obs = checkout();
-        let p = policy(Autonomy::Manual);
+        let p = rules(Autonomy::Manual);
         let file = Action::Goto {
             url: "file:///etc/passwd".into(),
         };

@@ -84,7 +84,7 @@ struct Run {
 }
 
 /// The events of a session and where each step's events are.
-pub struct Book {
+pub struct ReplayIndex {
     journal: Box<dyn Journal>,
     /// In journal order, one entry per step number (a step planned again
     /// after a skip keeps its number).
@@ -97,17 +97,17 @@ pub struct Book {
     checkpoints: Vec<(usize, State)>,
 }
 
-impl std::fmt::Debug for Book {
+impl std::fmt::Debug for ReplayIndex {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Book")
+        f.debug_struct("ReplayIndex")
             .field("events", &self.journal.len())
             .field("runs", &self.runs.len())
             .finish_non_exhaustive()
     }
 }
 
-impl Book {
-    pub fn new(journal: impl Journal + 'static) -> Book {
+impl ReplayIndex {
+    pub fn new(journal: impl Journal + 'static) -> ReplayIndex {
         let pages = journal.pages();
         let mut runs: Vec<Run> = Vec::new();
         for &(i, step) in &pages {
@@ -140,7 +140,7 @@ impl Book {
             .step_by(CHECKPOINT_EVERY)
             .map(|r| r.end)
             .collect();
-        Book {
+        ReplayIndex {
             journal: Box::new(journal),
             runs,
             pages,
@@ -275,7 +275,7 @@ mod tests {
                 message: "a notice that outlives its step".into(),
             },
         });
-        let mut book = Book::new(events.clone());
+        let mut book = ReplayIndex::new(events.clone());
         let ends: Vec<(u32, usize)> = book.runs.iter().map(|r| (r.step, r.end)).collect();
         // In an order that uses checkpoints taken before and after.
         for (step, end) in ends.iter().rev().chain(ends.iter()) {

@@ -11,18 +11,18 @@ use super::picture::{self, Picture};
 use crate::domain::{
     ActionEffects, Candidate, DecidedBy, Observation, Screenshot, Trajectory, TrajectoryState,
 };
-use crate::planner::decide::Proposed;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::decide::Recommendation;
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::planner::report::{Comparison, LlmTotals, RunSummary};
-use crate::planner::{CallRecord, PlanEvent, RoleNames, Settings, StepEvent};
+use crate::planner::{CallRecord, PlanEvent, RoleDescriptions, Settings, StepEvent};
 
 /// What does not change during a run.
 #[derive(Debug, Clone)]
 pub struct Config {
     pub task: String,
-    pub policy: GatePolicy,
+    pub gate: GateRules,
     pub settings: Settings,
-    pub models: RoleNames,
+    pub models: RoleDescriptions,
     pub keymap: Keymap,
     /// A recorded session: everything can be looked at, nothing decided.
     pub read_only: bool,
@@ -117,7 +117,7 @@ pub struct ConfirmPick {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Asking {
     pub step: u32,
-    pub proposed: Option<Proposed>,
+    pub proposed: Option<Recommendation>,
     /// What each candidate's action triggers, as the browser said when the
     /// question was asked (index-aligned with `State::candidates`; empty when
     /// the decider could not tell).
@@ -285,7 +285,7 @@ impl State {
     }
 
     pub fn autonomy(&self) -> Autonomy {
-        self.config.policy.autonomy
+        self.config.gate.autonomy
     }
 
     /// Candidate indices, best first, in the planner's own order
@@ -447,7 +447,7 @@ impl State {
                     }
                 }
             }
-            PlanEvent::Decided {
+            PlanEvent::Chosen {
                 chosen, decided_by, ..
             } => {
                 self.chosen = Some((chosen, decided_by));
@@ -589,7 +589,7 @@ impl State {
                 .candidates
                 .iter()
                 .enumerate()
-                .map(|(i, c)| pick::judge(&c.action, obs, effects.get(i), &self.config.policy))
+                .map(|(i, c)| pick::judge(&c.action, obs, effects.get(i), &self.config.gate))
                 .collect(),
             None => vec![Judgement::Clear; self.candidates.len()],
         };

@@ -6,13 +6,13 @@ use super::*;
 use crate::domain::{
     Candidate, Element, ElementId, ImaginedStep, Observation, ScoreSample, TrajectoryState,
 };
-use crate::planner::gate::{GatePolicy, GateVerdict};
-use crate::planner::{PlannerKind, RoleNames, Settings};
+use crate::planner::gate::{GateRules, GateVerdict};
+use crate::planner::{PlannerKind, RoleDescriptions, Settings};
 
 pub fn config(autonomy: Autonomy) -> Config {
     Config {
         task: "Find the page of the Voltra Portable Charger".into(),
-        policy: GatePolicy::for_start(autonomy, "http://127.0.0.1:1/", &[]),
+        gate: GateRules::for_start(autonomy, "http://127.0.0.1:1/", &[]),
         settings: Settings {
             planner: PlannerKind::Dreamer,
             candidates: 5,
@@ -21,7 +21,7 @@ pub fn config(autonomy: Autonomy) -> Config {
             horizon: 1,
             ..Settings::default()
         },
-        models: RoleNames {
+        models: RoleDescriptions {
             policy: "offline".into(),
             refiner: "offline".into(),
             world_model: "offline".into(),
@@ -125,7 +125,7 @@ pub fn step_events(step: u32) -> Vec<PlanEvent> {
             trajectory: Some(0),
             samples: vec![sample(false), sample(false)],
         },
-        PlanEvent::Decided {
+        PlanEvent::Chosen {
             chosen: 0,
             action: Action::Click { id: ElementId(1) },
             decided_by: DecidedBy::Value,
@@ -153,7 +153,7 @@ pub fn planned(autonomy: Autonomy) -> State {
 fn ask(verdict: GateVerdict) -> Msg {
     Msg::Asked {
         step: 1,
-        proposed: Some(Proposed {
+        proposed: Some(Recommendation {
             index: 0,
             decided_by: DecidedBy::Value,
             verdict,
@@ -590,7 +590,7 @@ fn a_click_selects_the_candidate_under_the_mouse() {
 }
 
 /// Three recorded steps; step 2's page is titled differently so it shows.
-fn three_step_book() -> replay::Book {
+fn three_step_book() -> replay::ReplayIndex {
     let mut events = Vec::new();
     for step in 1..=3 {
         let mut step_events = stamped_step_events(step);
@@ -599,7 +599,7 @@ fn three_step_book() -> replay::Book {
         }
         events.extend(step_events);
     }
-    replay::Book::new(events)
+    replay::ReplayIndex::new(events)
 }
 
 #[test]
@@ -696,11 +696,11 @@ fn stepping_is_refused_with_a_notice_in_a_live_run() {
 fn a_long_replay_shows_the_same_state_from_a_checkpoint_as_from_the_start() {
     let events: Vec<_> = (1..=100).flat_map(stamped_step_events).collect();
     let fresh = |step| {
-        let mut book = replay::Book::new(events.clone());
+        let mut book = replay::ReplayIndex::new(events.clone());
         book.state_at(config(Autonomy::Manual), step, None, None)
     };
     let (s40, s99) = (fresh(40), fresh(99));
-    let mut book = replay::Book::new(events.clone());
+    let mut book = replay::ReplayIndex::new(events.clone());
     // Walk to the end first, so the later views start from checkpoints.
     book.state_at(config(Autonomy::Manual), 100, None, None);
     for (step, expected) in [(40, s40), (99, s99)] {
@@ -1000,7 +1000,7 @@ fn planned_blind(autonomy: Autonomy) -> State {
         .filter(|e| !matches!(e, PlanEvent::Scored { .. }))
         .map(|e| match e {
             // With no value the planner goes by the prior (`plan::choose`).
-            PlanEvent::Decided { chosen, action, .. } => PlanEvent::Decided {
+            PlanEvent::Chosen { chosen, action, .. } => PlanEvent::Chosen {
                 chosen,
                 action,
                 decided_by: DecidedBy::Prior,
@@ -1018,7 +1018,7 @@ fn planned_blind(autonomy: Autonomy) -> State {
 fn ask_blind(verdict: GateVerdict) -> Msg {
     Msg::Asked {
         step: 1,
-        proposed: Some(Proposed {
+        proposed: Some(Recommendation {
             index: 0,
             decided_by: DecidedBy::Prior,
             verdict,

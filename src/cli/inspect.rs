@@ -111,7 +111,7 @@ pub async fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
     let config = run_config(&args, &start_url)?;
     let app = app::Config {
         task: config.task.clone(),
-        policy: config.gate.clone(),
+        gate: config.gate.clone(),
         settings: config.settings,
         models: roles.describe.clone(),
         keymap,

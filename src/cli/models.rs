@@ -16,7 +16,7 @@ use dreamscope::llm::{
 };
 use dreamscope::planner::llm_roles::{LlmPolicy, LlmRefiner, LlmReward, LlmRole, LlmWorldModel};
 use dreamscope::planner::prompts::{Prompts, Sight};
-use dreamscope::planner::{RoleNames, Roles, offline};
+use dreamscope::planner::{RoleDescriptions, Roles, offline};
 
 /// Reads `--models FILE` (or the environment's shortcuts) into per-role specs.
 pub fn load(path: Option<&Path>, offline_flag: bool) -> anyhow::Result<ModelsConfig> {
@@ -207,7 +207,7 @@ impl<'c> RoleModels<'c> {
 pub fn roles(config: &ModelsConfig, prompts: Arc<Prompts>) -> anyhow::Result<Roles> {
     let mut models = RoleModels::new(config, prompts);
     let offline_roles = offline::roles()?;
-    let names = RoleNames {
+    let names = RoleDescriptions {
         policy: models.describe(RoleName::Policy),
         refiner: models.describe(RoleName::Refiner),
         world_model: models.describe(RoleName::WorldModel),

@@ -10,10 +10,10 @@ use clap::Args;
 use tokio::sync::mpsc::UnboundedSender;
 
 use super::output::{errln, outln};
-use dreamscope::app::{self, replay::Book};
+use dreamscope::app::{self, replay::ReplayIndex};
 use dreamscope::domain::Screenshot;
 use dreamscope::llm::config::ModelsConfig;
-use dreamscope::planner::gate::{Autonomy, GatePolicy};
+use dreamscope::planner::gate::{Autonomy, GateRules};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::planner::tree::record::TreeRecord;
 use dreamscope::planner::{PlanEvent, StepEvent};
@@ -135,7 +135,7 @@ async fn inspect(args: &ReplayArgs, session: Session) -> anyhow::Result<ExitCode
     let autonomy = Autonomy::from_name(&meta.autonomy).unwrap_or(Autonomy::Manual);
     let config = app::Config {
         task: meta.task.clone(),
-        policy: GatePolicy::for_start(autonomy, &meta.start_url, &[]),
+        gate: GateRules::for_start(autonomy, &meta.start_url, &[]),
         settings: meta.settings.into(),
         models: (&meta.models).into(),
         keymap,
@@ -156,7 +156,7 @@ async fn inspect(args: &ReplayArgs, session: Session) -> anyhow::Result<ExitCode
     );
     // Events are decoded from the journal as steps are shown.
     // Judgements appended after the run are shown beside their steps.
-    let book = Book::new(dreamscope::session::judged_replay::JudgedBeside::new(
+    let book = ReplayIndex::new(dreamscope::session::judged_replay::JudgedBeside::new(
         session,
     ));
     if book.last() == 0 {

@@ -7,7 +7,7 @@ use clap::Args;
 
 use dreamscope::browser::{Browser, CdpBrowser};
 use dreamscope::domain::UnreadableRewards;
-use dreamscope::planner::gate::{Autonomy, GatePolicy};
+use dreamscope::planner::gate::{Autonomy, GateRules};
 use dreamscope::planner::prompts::Prompts;
 use dreamscope::planner::run::{RunConfig, RunStatus, run};
 use dreamscope::planner::{Emitter, PlanEvent};
@@ -177,7 +177,7 @@ pub(super) fn run_config(args: &RunArgs, start_url: &str) -> anyhow::Result<RunC
                 UnreadableArg::Skip => UnreadableRewards::Skip,
             },
         },
-        gate: GatePolicy::for_start(args.autonomy, start_url, &args.allow_domains),
+        gate: GateRules::for_start(args.autonomy, start_url, &args.allow_domains),
         max_steps: args.max_steps,
         task_images: dreamscope::bench::runner::images::read_files(&args.task_image)?,
     })

@@ -25,7 +25,7 @@ use crate::browser::{Browser, BrowserError, ObserveOptions};
 use crate::domain::diff::diff;
 use crate::domain::{Action, Observation};
 use crate::lock::lock;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::splitmix;
 
 use describe::{DescribeError, Describer, Transition};
@@ -141,7 +141,7 @@ struct WalkRun<'s> {
     seed: &'s Seed,
     walk: usize,
     host: String,
-    gate: GatePolicy,
+    gate: GateRules,
     step: usize,
     end: WalkEnd,
     before: Observation,
@@ -339,7 +339,7 @@ impl Explorer<'_> {
         let mut run = WalkRun {
             seed,
             walk,
-            gate: GatePolicy::for_start(Autonomy::Auto, &seed.url, &[]),
+            gate: GateRules::for_start(Autonomy::Auto, &seed.url, &[]),
             host,
             step: progress.instances,
             end,

@@ -10,7 +10,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::domain::{Action, Element, ElementId, Observation};
-use crate::planner::gate::{GatePolicy, risks};
+use crate::planner::gate::{GateRules, risks};
 
 /// The four interactions a walk performs; the training data knows no others.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -296,7 +296,7 @@ pub fn choose(
     memory: &WalkMemory,
     mix: &ActionMix,
     prefs: Preferences,
-    gate: &GatePolicy,
+    gate: &GateRules,
     rng: &mut fastrand::Rng,
 ) -> Option<Choice> {
     let safe = |interaction: Interaction, e: &Element| {
@@ -394,8 +394,8 @@ mod tests {
         }
     }
 
-    fn gate() -> GatePolicy {
-        GatePolicy::for_start(Autonomy::Auto, "http://127.0.0.1:9/", &[])
+    fn gate() -> GateRules {
+        GateRules::for_start(Autonomy::Auto, "http://127.0.0.1:9/", &[])
     }
 
     fn draws(obs: &Observation, memory: &WalkMemory, mix: &ActionMix, n: usize) -> Vec<Choice> {

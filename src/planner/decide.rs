@@ -6,7 +6,7 @@
 use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
 
-use super::gate::{self, GatePolicy, GateVerdict};
+use super::gate::{self, GateRules, GateVerdict};
 use super::roles::{Roles, StepContext};
 use super::step::{PlannerKind, Settings, StepPlan};
 use crate::domain::{
@@ -16,7 +16,7 @@ use crate::domain::{
 /// The planner's pick after the gate: which candidate, how the planner chose
 /// it, and what the gate says about executing it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Proposed {
+pub struct Recommendation {
     pub index: usize,
     pub decided_by: DecidedBy,
     pub verdict: GateVerdict,
@@ -27,10 +27,10 @@ pub struct DecisionPoint<'a> {
     pub step: u32,
     pub ctx: &'a StepContext,
     pub plan: &'a mut StepPlan,
-    pub proposed: Option<Proposed>,
+    pub proposed: Option<Recommendation>,
     pub roles: &'a Roles,
     pub settings: &'a Settings,
-    pub policy: &'a GatePolicy,
+    pub rules: &'a GateRules,
     /// What each candidate's action can trigger, as the browser said before
     /// the step was decided (index-aligned with `plan.candidates`).
     pub effects: &'a [ActionEffects],
@@ -170,12 +170,12 @@ fn judge(
     obs: &Observation,
     effects: &[ActionEffects],
     unvalued: Option<&str>,
-    policy: &GatePolicy,
+    rules: &GateRules,
 ) -> GateVerdict {
     let action = &candidates[i].action;
-    let verdict = gate::assess(action, obs, effects.get(i), candidates, Some(i), policy);
+    let verdict = gate::assess(action, obs, effects.get(i), candidates, Some(i), rules);
     match unvalued {
-        Some(why) => gate::unvalued(action, verdict, why, policy),
+        Some(why) => gate::unvalued(action, verdict, why, rules),
         None => verdict,
     }
 }
@@ -184,14 +184,14 @@ fn judge(
 /// refuses it, the best other candidate the gate lets through. `effects` is
 /// what each candidate's action triggers (index-aligned; missing ones are
 /// judged by labels), `unvalued` why no candidate has a value, if so.
-pub fn propose(
+pub fn recommend(
     candidates: &[Candidate],
     chosen: Option<(usize, DecidedBy)>,
     obs: &Observation,
     effects: &[ActionEffects],
     unvalued: Option<&str>,
-    policy: &GatePolicy,
-) -> Option<Proposed> {
+    rules: &GateRules,
+) -> Option<Recommendation> {
     let (first, decided_by) = chosen?;
     // Without a value the pick is the prior's, whatever the planner called it.
     let decided_by = if unvalued.is_some() && decided_by != DecidedBy::Human {
@@ -199,9 +199,9 @@ pub fn propose(
     } else {
         decided_by
     };
-    let verdict = judge(candidates, first, obs, effects, unvalued, policy);
+    let verdict = judge(candidates, first, obs, effects, unvalued, rules);
     if !matches!(verdict, GateVerdict::Refuse { .. }) {
-        return Some(Proposed {
+        return Some(Recommendation {
             index: first,
             decided_by,
             verdict,
@@ -212,16 +212,16 @@ pub fn propose(
         .into_iter()
         .filter(|&i| i != first && !candidates[i].refined_out);
     for i in order {
-        let v = judge(candidates, i, obs, effects, unvalued, policy);
+        let v = judge(candidates, i, obs, effects, unvalued, rules);
         if !matches!(v, GateVerdict::Refuse { .. }) {
-            return Some(Proposed {
+            return Some(Recommendation {
                 index: i,
                 decided_by,
                 verdict: v,
             });
         }
     }
-    Some(Proposed {
+    Some(Recommendation {
         index: first,
         decided_by,
         verdict,
@@ -318,18 +318,18 @@ mod tests {
     fn an_unvalued_pick_is_the_prior_s_and_guarded_asks_why() {
         let candidates = [candidate(0, vec![failed(0)])];
         let obs = Observation::default();
-        let policy = GatePolicy::for_start(
+        let rules = GateRules::for_start(
             crate::planner::gate::Autonomy::Guarded,
             "http://127.0.0.1:1/",
             &[],
         );
-        let p = propose(
+        let p = recommend(
             &candidates,
             Some((0, DecidedBy::Only)),
             &obs,
             &[],
             Some("world model unavailable"),
-            &policy,
+            &rules,
         )
         .unwrap();
         assert_eq!(p.decided_by, DecidedBy::Prior);

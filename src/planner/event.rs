@@ -53,7 +53,11 @@ pub enum PlanEvent {
     Call {
         call: CallRecord,
     },
-    Decided {
+    /// The planner chose a candidate by its value (or prior): what it
+    /// would execute, before any decider weighs in (that is `Decision`).
+    /// Journals have always called it `decided`.
+    #[serde(rename = "decided")]
+    Chosen {
         chosen: usize,
         action: Action,
         decided_by: DecidedBy,

@@ -30,7 +30,7 @@ pub enum Autonomy {
     Manual,
     /// Act alone unless an action is risky or the planner is unsure.
     Guarded,
-    /// Never ask; still refuse what policy forbids.
+    /// Never ask; still refuse what the rules forbid.
     Auto,
 }
 
@@ -59,7 +59,7 @@ impl std::fmt::Display for Autonomy {
 }
 
 #[derive(Debug, Clone)]
-pub struct GatePolicy {
+pub struct GateRules {
     pub autonomy: Autonomy,
     /// Hosts navigation may reach (a host also allows its subdomains).
     pub allowed_domains: Vec<String>,
@@ -69,14 +69,14 @@ pub struct GatePolicy {
     pub min_margin: f64,
 }
 
-impl GatePolicy {
+impl GateRules {
     /// The default: the start URL's host is the allowed domain.
-    pub fn for_start(autonomy: Autonomy, start_url: &str, extra: &[String]) -> GatePolicy {
+    pub fn for_start(autonomy: Autonomy, start_url: &str, extra: &[String]) -> GateRules {
         let mut allowed: Vec<String> = extra.iter().map(|d| d.trim().to_lowercase()).collect();
         if let Some(host) = host_of(start_url) {
             allowed.push(host);
         }
-        GatePolicy {
+        GateRules {
             autonomy,
             allowed_domains: allowed,
             min_value: 0.25,
@@ -106,12 +106,12 @@ pub enum GateVerdict {
 }
 
 /// Whether the planner is unsure: the best value is low, or barely ahead.
-pub fn doubts(candidates: &[Candidate], chosen: usize, policy: &GatePolicy) -> Vec<String> {
+pub fn doubts(candidates: &[Candidate], chosen: usize, rules: &GateRules) -> Vec<String> {
     let Some(best) = candidates.get(chosen).and_then(Candidate::value) else {
         return Vec::new();
     };
     let mut out = Vec::new();
-    if best < policy.min_value {
+    if best < rules.min_value {
         out.push(format!("the best value is only {best:.2}"));
     }
     let second = candidates
@@ -121,7 +121,7 @@ pub fn doubts(candidates: &[Candidate], chosen: usize, policy: &GatePolicy) -> V
         .filter_map(|(_, c)| c.value())
         .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
     if let Some(second) = second
-        && best - second < policy.min_margin
+        && best - second < rules.min_margin
     {
         out.push(format!("the runner-up is close ({best:.2} vs {second:.2})"));
     }
@@ -139,7 +139,7 @@ pub fn assess(
     effects: Option<&ActionEffects>,
     candidates: &[Candidate],
     chosen: Option<usize>,
-    policy: &GatePolicy,
+    rules: &GateRules,
 ) -> GateVerdict {
     if let Some(reason) = dialog::refusal(action, obs) {
         return GateVerdict::Refuse { reason };
@@ -167,9 +167,9 @@ pub fn assess(
     {
         return GateVerdict::Refuse { reason };
     }
-    let mut risky = risks(action, obs, policy);
+    let mut risky = risks(action, obs, rules);
     if let Some(effects) = effects {
-        for r in effect_risks(action, effects, policy) {
+        for r in effect_risks(action, effects, rules) {
             // The label rules may have said the same already: of a password
             // field, or of the very button a click submits the form with.
             let password =
@@ -184,8 +184,8 @@ pub fn assess(
             }
         }
     }
-    risky.extend(dialog::acceptance_risks(action, obs, effects, policy));
-    if policy.autonomy == Autonomy::Auto {
+    risky.extend(dialog::acceptance_risks(action, obs, effects, rules));
+    if rules.autonomy == Autonomy::Auto {
         // Auto acts on its own but never leaves the allowed domains.
         return match risky
             .into_iter()
@@ -197,9 +197,9 @@ pub fn assess(
     }
     let mut reasons = risky;
     if let Some(i) = chosen {
-        reasons.extend(doubts(candidates, i, policy));
+        reasons.extend(doubts(candidates, i, rules));
     }
-    match policy.autonomy {
+    match rules.autonomy {
         Autonomy::Manual => {
             if reasons.is_empty() {
                 reasons.push("manual autonomy asks before every action".into());
@@ -224,9 +224,9 @@ pub fn unvalued(
     action: &Action,
     verdict: GateVerdict,
     why: &str,
-    policy: &GatePolicy,
+    rules: &GateRules,
 ) -> GateVerdict {
-    if policy.autonomy == Autonomy::Auto {
+    if rules.autonomy == Autonomy::Auto {
         return verdict;
     }
     match verdict {
@@ -252,7 +252,7 @@ mod tests {
     fn leaving_the_allowed_domains_is_risky_and_auto_refuses_it() {
         let v = assess(&click(2), &page(), None, &[], None, &guarded());
         assert!(matches!(v, GateVerdict::Ask { .. }), "{v:?}");
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };
@@ -263,7 +263,7 @@ mod tests {
         let goto = Action::Goto {
             url: "https://shop.example.com/".into(),
         };
-        let allowing = GatePolicy::for_start(
+        let allowing = GateRules::for_start(
             Autonomy::Auto,
             "http://127.0.0.1:8080/",
             &["example.com".into()],
@@ -277,7 +277,7 @@ mod tests {
 
     #[test]
     fn manual_always_asks_and_auto_never_does() {
-        let manual = GatePolicy {
+        let manual = GateRules {
             autonomy: Autonomy::Manual,
             ..guarded()
         };
@@ -285,7 +285,7 @@ mod tests {
             assess(&click(1), &page(), None, &[], None, &manual),
             GateVerdict::Ask { .. }
         ));
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };
@@ -352,7 +352,7 @@ mod tests {
                 reasons: vec![why.into()]
             }
         );
-        let manual = GatePolicy {
+        let manual = GateRules {
             autonomy: Autonomy::Manual,
             ..guarded()
         };
@@ -363,7 +363,7 @@ mod tests {
             panic!()
         };
         assert_eq!(reasons[0], why, "the reason comes first");
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };

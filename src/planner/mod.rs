@@ -18,5 +18,7 @@ pub mod tree;
 pub mod watch;
 
 pub use event::{Emitter, RunReport, StepEvent};
-pub use roles::{CallRecord, Proposal, Refinement, RoleError, RoleNames, Roles, StepContext};
+pub use roles::{
+    CallRecord, Proposal, Refinement, RoleDescriptions, RoleError, Roles, StepContext,
+};
 pub use step::{PlanError, PlanEvent, PlannerKind, Settings, StepPlan, expand_depth, plan_step};

@@ -14,7 +14,7 @@ use async_trait::async_trait;
 
 use super::roles::{
     Answer, ImaginedAction, ImaginedProposal, Policy, Proposal, Refinement, Refiner, Reward,
-    RoleError, RoleNames, Roles, StepContext, WorldModel,
+    RoleDescriptions, RoleError, Roles, StepContext, WorldModel,
 };
 use crate::domain::{
     Action, Element, Executed, ImaginedStep, Observation, ScoreSample, ScrollDirection, Verdict,
@@ -589,7 +589,7 @@ pub fn roles() -> Result<Roles, RoleError> {
         world_model: Arc::new(OfflineWorldModel::new()?),
         reward: Arc::new(OfflineReward),
         judge: Arc::new(crate::judge::LexicalJudge),
-        describe: RoleNames {
+        describe: RoleDescriptions {
             policy: "offline".into(),
             refiner: "offline".into(),
             world_model: "offline".into(),

@@ -12,7 +12,9 @@ use std::sync::Arc;
 use async_trait::async_trait;
 use tokio::sync::mpsc::UnboundedReceiver;
 
-use super::decide::{Decider, Decision, DecisionPoint, HaltStatus, Proposed, propose, unvalued};
+use super::decide::{
+    Decider, Decision, DecisionPoint, HaltStatus, Recommendation, recommend, unvalued,
+};
 use super::event::Emitter;
 use super::resample::resimulate;
 use super::step::expand_depth;
@@ -27,7 +29,7 @@ pub enum DeciderReport {
     /// gate and what each candidate's action triggers (index-aligned with
     /// the step's candidates).
     Asked {
-        proposed: Option<Proposed>,
+        proposed: Option<Recommendation>,
         effects: Vec<ActionEffects>,
     },
     /// What the action of [`Instruction::Assess`] holding `ticket` triggers.
@@ -37,7 +39,7 @@ pub enum DeciderReport {
     },
     /// The deeper work asked for is over (done or cancelled): the planner's
     /// proposal after it. The question stays open.
-    WorkDone { proposed: Option<Proposed> },
+    WorkDone { proposed: Option<Recommendation> },
 }
 
 /// What the side that decides tells the decider. Each names the step it is
@@ -227,13 +229,13 @@ impl Decider for RemoteDecider {
                 None => {}
             }
             // Deeper work may have given the candidates values they lacked.
-            let proposed = propose(
+            let proposed = recommend(
                 &point.plan.candidates,
                 point.plan.chosen,
                 &point.ctx.observation,
                 point.effects,
                 unvalued(&point.plan.candidates, point.settings),
-                point.policy,
+                point.rules,
             );
             if !point.events.report(DeciderReport::WorkDone { proposed }) {
                 return quit();
@@ -248,7 +250,7 @@ mod tests {
     use crate::browser::{BrowserError, Execution, ObserveOptions, ObserveTiming};
     use crate::domain::{Candidate, DecidedBy, ElementId, Observation};
     use crate::planner::event::RunReport;
-    use crate::planner::gate::{Autonomy, GatePolicy, GateVerdict};
+    use crate::planner::gate::{Autonomy, GateRules, GateVerdict};
     use crate::planner::roles::StepContext;
     use crate::planner::step::{Settings, StepPlan};
     use tokio::sync::mpsc::{self, UnboundedReceiver};
@@ -322,21 +324,21 @@ mod tests {
             ..StepPlan::default()
         };
         let settings = Settings::default();
-        let policy = GatePolicy::for_start(Autonomy::Manual, "http://127.0.0.1:1/", &[]);
+        let policy = GateRules::for_start(Autonomy::Manual, "http://127.0.0.1:1/", &[]);
         let effects = [ActionEffects::default()];
         let events = Emitter::reporting(reports).at(4);
         let point = DecisionPoint {
             step: 4,
             ctx: &ctx,
             plan: &mut plan,
-            proposed: Some(Proposed {
+            proposed: Some(Recommendation {
                 index: 0,
                 decided_by: DecidedBy::Only,
                 verdict: GateVerdict::Execute,
             }),
             roles: &roles,
             settings: &settings,
-            policy: &policy,
+            rules: &policy,
             effects: &effects,
             events: &events,
         };

@@ -66,7 +66,7 @@ pub async fn resimulate(
     }
     plan.chosen = choose(&plan.candidates);
     if let Some((i, decided_by)) = plan.chosen {
-        events.emit(PlanEvent::Decided {
+        events.emit(PlanEvent::Chosen {
             chosen: i,
             action: plan.candidates[i].action.clone(),
             decided_by,

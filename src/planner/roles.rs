@@ -258,14 +258,14 @@ pub struct Roles {
     /// part in planning.
     pub judge: Arc<dyn crate::judge::Judge>,
     /// A one-line description per role, for sessions and the status bar.
-    pub describe: RoleNames,
+    pub describe: RoleDescriptions,
     /// Whether a role looks at Set-of-Mark screenshots, so each observation
     /// captures one beside the plain screenshot.
     pub som: bool,
 }
 
 #[derive(Debug, Clone, Default, serde::Serialize)]
-pub struct RoleNames {
+pub struct RoleDescriptions {
     pub policy: String,
     pub refiner: String,
     pub world_model: String,
@@ -276,7 +276,7 @@ pub struct RoleNames {
     pub judge: String,
 }
 
-impl RoleNames {
+impl RoleDescriptions {
     /// Whether a planning role is offline (the judge does not plan, so it
     /// does not count).
     pub fn any_offline(&self) -> bool {

@@ -6,7 +6,7 @@
 
 use super::decide::{Decider, GateDecider};
 use super::event::Emitter;
-use super::gate::GatePolicy;
+use super::gate::GateRules;
 use super::roles::Roles;
 use super::step::{PlanEvent, Settings};
 use super::watch::{EpisodeWatch, Unwatched};
@@ -31,7 +31,7 @@ pub struct RunConfig {
     pub task: String,
     pub start_url: String,
     pub settings: Settings,
-    pub gate: GatePolicy,
+    pub gate: GateRules,
     pub max_steps: u32,
     /// The images the task comes with, handed to every step's roles.
     pub task_images: std::sync::Arc<[Png]>,

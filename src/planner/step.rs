@@ -250,7 +250,7 @@ pub async fn plan_step(
         choose(&candidates)
     };
     if let Some((i, decided_by)) = plan.chosen {
-        log.emit(PlanEvent::Decided {
+        log.emit(PlanEvent::Chosen {
             chosen: i,
             action: candidates[i].action.clone(),
             decided_by,
@@ -833,7 +833,7 @@ pub async fn expand_depth(
     }
     plan.chosen = choose(&plan.candidates);
     if let Some((i, decided_by)) = plan.chosen {
-        log.emit(PlanEvent::Decided {
+        log.emit(PlanEvent::Chosen {
             chosen: i,
             action: plan.candidates[i].action.clone(),
             decided_by,

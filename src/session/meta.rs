@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::domain::UnreadableRewards;
-use crate::planner::{PlannerKind, RoleNames, Settings};
+use crate::planner::{PlannerKind, RoleDescriptions, Settings};
 
 /// The journal format this build writes; it reads this one and every one
 /// before it. Bump it when a field's meaning changes or a reader of the
@@ -98,8 +98,8 @@ pub struct ModelIds {
     pub judge: String,
 }
 
-impl From<&RoleNames> for ModelIds {
-    fn from(n: &RoleNames) -> Self {
+impl From<&RoleDescriptions> for ModelIds {
+    fn from(n: &RoleDescriptions) -> Self {
         ModelIds {
             policy: n.policy.clone(),
             refiner: n.refiner.clone(),
@@ -110,9 +110,9 @@ impl From<&RoleNames> for ModelIds {
     }
 }
 
-impl From<&ModelIds> for RoleNames {
+impl From<&ModelIds> for RoleDescriptions {
     fn from(m: &ModelIds) -> Self {
-        RoleNames {
+        RoleDescriptions {
             policy: m.policy.clone(),
             refiner: m.refiner.clone(),
             world_model: m.world_model.clone(),

@@ -341,7 +341,7 @@ impl Tagger {
 /// step are; the candidates' real actions stay with the decider, which
 /// executes a pick by its index.
 fn question(masker: &Masker, step: u32, report: DeciderReport) -> Msg {
-    let proposal = |p: Option<crate::planner::decide::Proposed>| {
+    let proposal = |p: Option<crate::planner::decide::Recommendation>| {
         p.map(|p| masker.mask(&p).unwrap_or_else(|| redacted_proposal(p)))
     };
     match report {
@@ -367,7 +367,9 @@ fn question(masker: &Masker, step: u32, report: DeciderReport) -> Msg {
 
 /// What is shown of a proposal that could not be masked: which candidate
 /// and who chose it, but none of the gate's words, which may quote a field.
-fn redacted_proposal(p: crate::planner::decide::Proposed) -> crate::planner::decide::Proposed {
+fn redacted_proposal(
+    p: crate::planner::decide::Recommendation,
+) -> crate::planner::decide::Recommendation {
     use crate::planner::gate::GateVerdict;
     let verdict = match p.verdict {
         GateVerdict::Execute => GateVerdict::Execute,
@@ -378,7 +380,7 @@ fn redacted_proposal(p: crate::planner::decide::Proposed) -> crate::planner::dec
             reason: UNMASKABLE.into(),
         },
     };
-    crate::planner::decide::Proposed { verdict, ..p }
+    crate::planner::decide::Recommendation { verdict, ..p }
 }
 
 /// What is shown of effects that could not be masked: that they are not

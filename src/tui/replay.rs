@@ -5,7 +5,7 @@
 
 use super::runtime::{self, Driver};
 use super::theme::Theme;
-use crate::app::replay::Book;
+use crate::app::replay::ReplayIndex;
 use crate::app::{self, Effect, Msg, State};
 use crate::domain::Screenshot;
 
@@ -13,7 +13,7 @@ use crate::domain::Screenshot;
 pub type ShotLoader = Box<dyn Fn(u32) -> Option<Screenshot> + Send>;
 
 pub struct Replay {
-    pub book: Book,
+    pub book: ReplayIndex,
     pub app: app::Config,
     pub theme: Theme,
     pub shots: ShotLoader,
@@ -47,7 +47,7 @@ pub async fn replay(setup: Replay) -> std::io::Result<()> {
 /// A recorded session plugged into the runtime: nothing arrives but keys,
 /// and the one effect is showing another step.
 struct Recorded {
-    book: Book,
+    book: ReplayIndex,
     config: app::Config,
     shots: ShotLoader,
     marked: ShotLoader,

@@ -17,7 +17,7 @@ use super::graphics;
 use super::highlight::Highlighter;
 use super::terminal;
 use super::theme::Theme;
-use super::view::{self, Look};
+use super::view::{self, ViewContext};
 use crate::app::{self, Effect, MouseKind, Msg, State};
 
 /// One side of the inspector: its sources of messages besides the terminal
@@ -53,7 +53,7 @@ pub(crate) async fn run(
 ) -> io::Result<()> {
     let highlighter = Highlighter::new(theme.syntax.as_deref());
     let mut screen = Screen::new(theme);
-    let look = Look {
+    let look = ViewContext {
         theme,
         highlighter: &highlighter,
         images: screen.draws_images(),
@@ -71,7 +71,7 @@ pub(crate) async fn run(
 async fn feed(
     console: &mut Console,
     screen: &mut Screen,
-    look: &Look<'_>,
+    look: &ViewContext<'_>,
     state: &mut State,
     driver: &mut impl Driver,
 ) -> io::Result<()> {
@@ -207,7 +207,7 @@ impl Screen {
         &mut self,
         guard: &mut terminal::Guard,
         state: &State,
-        look: &Look,
+        look: &ViewContext,
     ) -> io::Result<()> {
         let frame = guard.terminal.draw(|f| view::render(f, state, look))?;
         if !self.protocol.draws_images() {

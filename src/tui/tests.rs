@@ -8,7 +8,7 @@ use ratatui_textarea::Key;
 
 use super::highlight::Highlighter;
 use super::theme::Theme;
-use super::view::{Look, render};
+use super::view::{ViewContext, render};
 use crate::app::tests::{asking, key, planned, special, step_events, type_text};
 use crate::app::{Msg, State, update};
 use crate::domain::diff::ObservationDiff;
@@ -23,7 +23,7 @@ fn screen(state: &State, width: u16, height: u16) -> TestBackend {
     update(&mut state, Msg::Resize { width, height });
     let theme = Theme::default();
     let highlighter = Highlighter::plain();
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,
@@ -162,7 +162,7 @@ fn a_model_call_prompt_and_response() {
     let theme = Theme::default();
     // The real highlighter: colours change, the text does not.
     let highlighter = Highlighter::new(theme.syntax.as_deref());
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,
@@ -209,7 +209,7 @@ fn the_screenshot_pane_and_no_color() {
     // A terminal that shows images gets the pane blank, for the image.
     let theme = Theme::default();
     let highlighter = Highlighter::plain();
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: true,
@@ -228,7 +228,7 @@ fn the_screenshot_pane_and_no_color() {
     // NO_COLOR: the plain theme shows no picture and sets no colour.
     let theme = Theme::plain();
     let highlighter = Highlighter::plain();
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,
@@ -272,7 +272,7 @@ fn a_replayed_step_shows_where_it_is_in_the_session() {
     for step in 1..=3 {
         events.extend(crate::app::tests::stamped_step_events(step));
     }
-    let mut book = crate::app::replay::Book::new(events);
+    let mut book = crate::app::replay::ReplayIndex::new(events);
     let state = book.state_at(crate::app::tests::config(Autonomy::Manual), 2, None, None);
     insta::assert_snapshot!(screen(&state, 120, 40));
 }
@@ -428,7 +428,7 @@ fn a_failed_model_call_is_shown_failed_with_its_requests() {
     update(&mut state, key('2'));
     let theme = Theme::default();
     let highlighter = Highlighter::new(theme.syntax.as_deref());
-    let look = Look {
+    let look = ViewContext {
         theme: &theme,
         highlighter: &highlighter,
         images: false,
@@ -564,7 +564,7 @@ fn a_question_anywhere_among_its_steps_events_leaves_the_same_screen() {
     use crate::app::Effect;
     use crate::app::tests::{config, places_the_order};
     use crate::domain::{ActionEffects, DecidedBy};
-    use crate::planner::decide::Proposed;
+    use crate::planner::decide::Recommendation;
     use crate::planner::gate::GateVerdict;
     let cases = [
         (
@@ -578,7 +578,7 @@ fn a_question_anywhere_among_its_steps_events_leaves_the_same_screen() {
     for (index, verdict) in cases {
         let question = Msg::Asked {
             step: 1,
-            proposed: Some(Proposed {
+            proposed: Some(Recommendation {
                 index,
                 decided_by: DecidedBy::Value,
                 verdict,

@@ -28,7 +28,7 @@ use crate::app::{Command, Overlay, Phase, State};
 use crate::planner::gate::Autonomy;
 
 /// What a frame needs besides the state.
-pub struct Look<'a> {
+pub struct ViewContext<'a> {
     pub theme: &'a Theme,
     pub highlighter: &'a Highlighter,
     /// The terminal shows the screenshot as an image (see `graphics`): the
@@ -38,7 +38,7 @@ pub struct Look<'a> {
 
 const SPINNER: [&str; 10] = ["⠋", "⠙", "⠹", "⠸", "⠼", "⠴", "⠦", "⠧", "⠇", "⠏"];
 
-pub fn render(frame: &mut Frame, state: &State, look: &Look) {
+pub fn render(frame: &mut Frame, state: &State, look: &ViewContext) {
     let areas = layout::areas(state);
     header(frame, state, look, areas.header);
     if let Some(shot) = areas.screenshot {
@@ -59,13 +59,13 @@ pub fn render(frame: &mut Frame, state: &State, look: &Look) {
     }
 }
 
-fn pane_block<'a>(title: Line<'a>, focused: bool, look: &Look) -> Block<'a> {
+fn pane_block<'a>(title: Line<'a>, focused: bool, look: &ViewContext) -> Block<'a> {
     Block::bordered()
         .border_style(look.theme.border(focused))
         .title(title)
 }
 
-fn header(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn header(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let mut lines = vec![Line::from(vec![
         Span::styled("Task ", t.dim()),
@@ -95,7 +95,7 @@ fn header(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
     frame.render_widget(Paragraph::new(lines), area);
 }
 
-fn message(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn message(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     if let Some(m) = state.messages.last() {
         frame.render_widget(Paragraph::new(m.as_str()).style(look.theme.warn()), area);
     }
@@ -124,7 +124,7 @@ fn phase_text(state: &State) -> String {
     }
 }
 
-fn status(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn status(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let s = &state.config.settings;
     let sep = || Span::styled(" │ ", t.dim());
@@ -241,7 +241,7 @@ const REPLAY_HINTS: [(Command, &str); 9] = [
     (Command::Quit, "quit"),
 ];
 
-fn hints(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn hints(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let map = &state.config.keymap;
     let mut spans = vec![Span::raw(" ")];

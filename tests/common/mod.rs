@@ -205,7 +205,7 @@ pub fn scripted_roles(
         world_model: std::sync::Arc::new(LlmWorldModel(role.clone())),
         reward: std::sync::Arc::new(LlmReward(role.clone())),
         judge: std::sync::Arc::new(dreamscope::judge::LlmJudge::new(role)),
-        describe: dreamscope::planner::RoleNames::default(),
+        describe: dreamscope::planner::RoleDescriptions::default(),
         som: false,
     }
 }

@@ -5,7 +5,7 @@
 use crate::bench::report::{SearchReport, TaskResult};
 use crate::browser::CdpBrowser;
 use crate::planner::Settings;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::planner::roles::TaskType;
 use crate::planner::run::{RunConfig, run_watched};
 use crate::planner::tree::{TaskTypeSource, TreeTask};
@@ -31,7 +31,7 @@ pub async fn drive(
     planner: Planner,
     progress: &dyn Progress,
 ) -> Result<Driven, RunnerError> {
-    let gate = GatePolicy::for_start(Autonomy::Auto, &run.start_url, &[]);
+    let gate = GateRules::for_start(Autonomy::Auto, &run.start_url, &[]);
     drive_with(bench, browser, run, planner, gate, &Unwatched, progress).await
 }
 
@@ -42,7 +42,7 @@ pub async fn drive_with(
     browser: &CdpBrowser,
     run: &RunSpec,
     planner: Planner,
-    gate: GatePolicy,
+    gate: GateRules,
     watch: &dyn EpisodeWatch,
     progress: &dyn Progress,
 ) -> Result<Driven, RunnerError> {
@@ -107,7 +107,7 @@ pub async fn drive_tree(
     bench: &Bench,
     browser: &CdpBrowser,
     run: &RunSpec,
-    gate: &GatePolicy,
+    gate: &GateRules,
     site: SandboxSite<'_>,
     progress: &dyn Progress,
 ) -> Result<Driven, RunnerError> {

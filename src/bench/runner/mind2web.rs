@@ -13,7 +13,7 @@ use crate::bench::report::TaskResult;
 use crate::browser::{Browser, CdpBrowser};
 use crate::judge::trajectory::Trajectory;
 use crate::planner::PlanEvent;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::planner::watch::Unwatched;
 use crate::session::judged::Appender;
 use crate::session::reader::Session;
@@ -124,7 +124,7 @@ async fn attempt(
     let browser = CdpBrowser::launch(&bench.options).await?;
     let mut allowed = options.allow_domains.clone();
     allowed.push(task.domain.clone());
-    let gate = GatePolicy::for_start(options.autonomy, &run.start_url, &allowed);
+    let gate = GateRules::for_start(options.autonomy, &run.start_url, &allowed);
     let driven = drive_with(bench, &browser, run, planner, gate, &Unwatched, progress).await;
     let _ = browser.close().await;
     let driven = driven?;

@@ -15,7 +15,7 @@ use crate::bench::miniwob::serve::MiniwobServer;
 use crate::bench::miniwob::{self, MiniwobSuite, MiniwobTask};
 use crate::bench::report::TaskResult;
 use crate::browser::{Browser, CdpBrowser};
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 
 use super::{
     Bench, Planner, Progress, RunSpec, RunnerError, Selection, chain, drive_with, failed, pool,
@@ -180,7 +180,7 @@ async fn attempt(
         run.intent = instruction.clone();
         let watch = episode.watch(&instruction);
         // Loopback pages of the user's own copy: the agent may click anything there.
-        let gate = GatePolicy::for_start(Autonomy::Auto, &run.start_url, &[]);
+        let gate = GateRules::for_start(Autonomy::Auto, &run.start_url, &[]);
         let driven = drive_with(bench, &browser, run, unit.planner, gate, &watch, progress).await?;
         Ok::<_, RunnerError>((driven, watch.instruction_changed()))
     }

@@ -7,7 +7,7 @@ use tokio::task::JoinHandle;
 
 use crate::browser::Browser;
 use crate::planner::event::{Emitter, PlanEvent};
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::planner::run::RunConfig;
 use crate::planner::tree::{Resettable, TreeOutcome, TreeSettings, TreeTask, tree_run};
 use crate::planner::{PlannerKind, Roles, Settings};
@@ -60,7 +60,7 @@ pub async fn tree_session_meta(
             horizon: 0,
             ..Settings::default()
         },
-        gate: GatePolicy::for_start(tree.autonomy, start_url, &tree.allowed_domains),
+        gate: GateRules::for_start(tree.autonomy, start_url, &tree.allowed_domains),
         max_steps: settings.max_steps as u32,
         task_images: Default::default(),
     };

@@ -14,7 +14,7 @@ use crate::bench::webarena::{self, Flavor, LoadOptions, WebTask};
 use crate::browser::storage::StorageState;
 use crate::browser::{Browser, CdpBrowser};
 use crate::domain::Action;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::sandbox::reset::SandboxSite;
 
 use super::{
@@ -232,7 +232,7 @@ async fn run_task(
             // Every backtrack runs the person's reset command, then the start page again.
             (Planner::Tree, Some(command)) => {
                 let site = SandboxSite::with_command(&browser, &spec.start_url, command)?;
-                let gate = GatePolicy::for_start(Autonomy::Auto, &spec.start_url, &[]);
+                let gate = GateRules::for_start(Autonomy::Auto, &spec.start_url, &[]);
                 drive_tree(bench, &browser, spec, &gate, site, progress).await
             }
             _ => drive(bench, &browser, spec, planner, progress).await,

@@ -7,7 +7,7 @@
 //! would be judged. An alert decides nothing (the browser accepts it alone).
 
 use super::words::risky_word;
-use super::{GatePolicy, effect_risks, risks};
+use super::{GateRules, effect_risks, risks};
 use crate::domain::effects::{ActionEffects, FormEffects};
 use crate::domain::{Action, Observation};
 
@@ -30,7 +30,7 @@ pub(super) fn acceptance_risks(
     action: &Action,
     obs: &Observation,
     effects: Option<&ActionEffects>,
-    policy: &GatePolicy,
+    rules: &GateRules,
 ) -> Vec<String> {
     let Action::AcceptDialog { text } = action else {
         return Vec::new();
@@ -74,15 +74,11 @@ pub(super) fn acceptance_risks(
                 )));
             }
         }
-        out.extend(
-            effect_risks(opener, before, policy)
-                .into_iter()
-                .map(through),
-        );
+        out.extend(effect_risks(opener, before, rules).into_iter().map(through));
     }
     // What the opener's own rules say (a `goto` off the allowed domains);
     // the page's elements are gone while the dialog is open.
-    out.extend(risks(opener, obs, policy).into_iter().map(through));
+    out.extend(risks(opener, obs, rules).into_iter().map(through));
     out.dedup();
     out
 }
@@ -94,8 +90,8 @@ mod tests {
     use crate::domain::effects::{FocusedElement, PageDialog};
     use crate::domain::{Dialog, DialogKind, ElementId};
 
-    fn guarded() -> GatePolicy {
-        GatePolicy::for_start(Autonomy::Guarded, "http://127.0.0.1:8080/", &[])
+    fn guarded() -> GateRules {
+        GateRules::for_start(Autonomy::Guarded, "http://127.0.0.1:8080/", &[])
     }
 
     fn held(kind: DialogKind, message: &str) -> Observation {
@@ -207,7 +203,7 @@ mod tests {
     #[test]
     fn every_other_action_is_refused_by_the_dialogs_name_even_under_auto() {
         let obs = held(DialogKind::Beforeunload, "");
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };

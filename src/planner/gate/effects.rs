@@ -3,7 +3,7 @@
 //! quantities), the focused element a key press reaches, a link it follows,
 //! an open dialog a key may confirm.
 
-use super::GatePolicy;
+use super::GateRules;
 use super::navigation::host_of;
 use super::words::{PUBLISHING, path_word, risky_word};
 use crate::domain::Action;
@@ -98,7 +98,7 @@ fn submission_risks(
 /// Why an action is risky by what the browser says it triggers: the form it
 /// submits, the focused element a key press goes to, a password field it
 /// types into, an open confirmation dialog it may confirm.
-pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolicy) -> Vec<String> {
+pub fn effect_risks(action: &Action, effects: &ActionEffects, rules: &GateRules) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(why) = &effects.unreadable
         && (action.element().is_some() || matches!(action, Action::Press { .. }))
@@ -141,7 +141,7 @@ pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolic
     }
     if let Some(url) = &effects.navigates_to
         && let Some(host) = host_of(url)
-        && !policy.allows_host(&host)
+        && !rules.allows_host(&host)
     {
         let how = match action {
             Action::Select { .. } => "choosing this option navigates",
@@ -166,7 +166,7 @@ pub fn effect_risks(action: &Action, effects: &ActionEffects, policy: &GatePolic
         && let Some(form) = &effects.form
     {
         if let Some(host) = host_of(&form.action)
-            && !policy.allows_host(&host)
+            && !rules.allows_host(&host)
         {
             out.push(format!(
                 "the form submits to {host}, outside the allowed domains"
@@ -501,7 +501,7 @@ mod tests {
 
     #[test]
     fn effect_risks_leave_auto_alone_but_refusals_stand() {
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };
@@ -529,7 +529,7 @@ mod tests {
             &effects,
             "submits to collector.example, outside the allowed domains",
         );
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };

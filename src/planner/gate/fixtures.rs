@@ -1,6 +1,6 @@
-//! The page and the policy the gate's tests judge actions against.
+//! The page and the rules the gate's tests judge actions against.
 
-use super::{Autonomy, GatePolicy};
+use super::{Autonomy, GateRules};
 use crate::domain::{Action, Element, ElementId, Observation};
 
 pub(super) fn el(id: u32, role: &str, name: &str) -> Element {
@@ -33,8 +33,8 @@ pub(super) fn page() -> Observation {
     }
 }
 
-pub(super) fn guarded() -> GatePolicy {
-    GatePolicy::for_start(Autonomy::Guarded, "http://127.0.0.1:8080/", &[])
+pub(super) fn guarded() -> GateRules {
+    GateRules::for_start(Autonomy::Guarded, "http://127.0.0.1:8080/", &[])
 }
 
 pub(super) fn click(id: u32) -> Action {

@@ -1,13 +1,13 @@
 //! Risks read from the observation alone: the label of the element an
 //! action touches, where a link leads, a password field, a `goto`'s host.
 
-use super::GatePolicy;
+use super::GateRules;
 use super::navigation::host_of;
 use super::words::{IRREVERSIBLE, PUBLISHING, has_word};
 use crate::domain::{Action, Observation};
 
 /// Why an action is risky, if it is.
-pub fn risks(action: &Action, obs: &Observation, policy: &GatePolicy) -> Vec<String> {
+pub fn risks(action: &Action, obs: &Observation, rules: &GateRules) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(id) = action.element()
         && let Some(el) = obs.element(id)
@@ -33,7 +33,7 @@ pub fn risks(action: &Action, obs: &Observation, policy: &GatePolicy) -> Vec<Str
             }
             if let Some(href) = &el.href
                 && let Some(host) = host_of(href)
-                && !policy.allows_host(&host)
+                && !rules.allows_host(&host)
             {
                 out.push(format!(
                     "[{id}] leads to {host}, outside the allowed domains"
@@ -46,9 +46,9 @@ pub fn risks(action: &Action, obs: &Observation, policy: &GatePolicy) -> Vec<Str
     }
     if let Action::Goto { url } = action {
         match host_of(url) {
-            Some(host) if !policy.allows_host(&host) => out.push(format!(
+            Some(host) if !rules.allows_host(&host) => out.push(format!(
                 "{host} is outside the allowed domains ({})",
-                policy.allowed_domains.join(", ")
+                rules.allowed_domains.join(", ")
             )),
             _ => {}
         }

@@ -80,11 +80,11 @@ pub(super) fn forbidden_navigation(url: &str) -> Option<String> {
 mod tests {
     use crate::domain::{Action, Observation};
     use crate::planner::gate::fixtures::{click, el, guarded, page};
-    use crate::planner::gate::{Autonomy, GatePolicy, GateVerdict, assess, refused_start};
+    use crate::planner::gate::{Autonomy, GateRules, GateVerdict, assess, refused_start};
 
     #[test]
     fn files_and_browser_pages_are_always_refused() {
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };
@@ -131,7 +131,7 @@ mod tests {
 
     #[test]
     fn a_scheme_hidden_by_tabs_newlines_or_control_characters_is_still_refused() {
-        let auto = GatePolicy {
+        let auto = GateRules {
             autonomy: Autonomy::Auto,
             ..guarded()
         };

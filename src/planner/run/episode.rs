@@ -17,7 +17,7 @@ use super::{RunConfig, compare};
 use crate::browser::{Browser, BrowserError, ObserveOptions};
 use crate::domain::{Action, ActionEffects, DecidedBy, Executed, Observation};
 use crate::llm::Png;
-use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, propose, unvalued};
+use crate::planner::decide::{Decider, Decision, DecisionPoint, HaltStatus, recommend, unvalued};
 use crate::planner::event::Emitter;
 use crate::planner::gate::{self, GateVerdict};
 use crate::planner::report::{
@@ -365,7 +365,7 @@ impl<'a> Episode<'a> {
     ) -> Decision {
         let config = self.config;
         let why_unvalued = unvalued(&plan.candidates, &config.settings);
-        let proposed = propose(
+        let proposed = recommend(
             &plan.candidates,
             plan.chosen,
             &self.current,
@@ -384,7 +384,7 @@ impl<'a> Episode<'a> {
                 proposed,
                 roles: self.roles,
                 settings: &config.settings,
-                policy: &config.gate,
+                rules: &config.gate,
                 effects,
                 events: here,
             })

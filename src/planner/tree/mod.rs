@@ -21,7 +21,7 @@ use async_trait::async_trait;
 use serde::{Deserialize, Serialize};
 
 use super::event::{Emitter, PlanEvent};
-use super::gate::{Autonomy, GatePolicy};
+use super::gate::{Autonomy, GateRules};
 use super::roles::{CallRecord, Roles, TaskType};
 use crate::domain::{Action, ActionEffects, Executed, Observation};
 use crate::llm::Png;
@@ -183,7 +183,7 @@ struct Run<'a> {
     task: &'a TreeTask,
     settings: TreeSettings,
     events: Emitter,
-    policy: GatePolicy,
+    rules: GateRules,
     committed: Committed,
     stats: SearchStats,
     calls: Vec<CallRecord>,
@@ -322,7 +322,7 @@ pub async fn tree_run(
         task,
         settings,
         events,
-        policy: GatePolicy::for_start(task.autonomy, "about:blank", &[]),
+        rules: GateRules::for_start(task.autonomy, "about:blank", &[]),
         committed: Committed::default(),
         stats: SearchStats {
             budget: settings.budget as u32,
@@ -377,7 +377,7 @@ async fn episode(run: &mut Run<'_>) -> (TreeStatus, Option<String>, Option<Strin
         Err(e) => return (TreeStatus::Error, None, Some(e.to_string())),
     };
     // The task's autonomy on the start page's host.
-    run.policy = GatePolicy::for_start(run.task.autonomy, &here.url, &run.task.allowed_domains);
+    run.rules = GateRules::for_start(run.task.autonomy, &here.url, &run.task.allowed_domains);
     run.committed.shots.push(shot_of(&here));
     run.committed.url = here.url.clone();
     loop {

@@ -10,7 +10,7 @@ use super::event::{Queued, Refused, TreeEvent};
 use super::{ReplayError, Run, TreeError, place, same_page, shot_of};
 use crate::domain::{Action, ActionEffects, Executed, Observation, ScoreSample, UnreadableRewards};
 use crate::llm::Png;
-use crate::planner::gate::{self, GatePolicy, GateVerdict};
+use crate::planner::gate::{self, GateRules, GateVerdict};
 use crate::planner::roles::{StepContext, ValueQuery};
 use crate::planner::step::rank;
 
@@ -31,7 +31,7 @@ pub(super) fn refusal(
     action: &Action,
     obs: &Observation,
     effects: Option<&ActionEffects>,
-    policy: &GatePolicy,
+    policy: &GateRules,
 ) -> Option<String> {
     match gate::assess(action, obs, effects, &[], None, policy) {
         GateVerdict::Refuse { reason } => Some(reason),
@@ -495,7 +495,7 @@ impl<'r, 'a> Search<'r, 'a> {
                 None
             };
             if let Some(reason) =
-                refusal(&candidate.action, &obs, effects.as_ref(), &self.run.policy)
+                refusal(&candidate.action, &obs, effects.as_ref(), &self.run.rules)
             {
                 tracing::info!("tree search: skipping `{}`: {reason}", candidate.action);
                 refused.push(Refused {
@@ -587,7 +587,7 @@ mod tests {
             url: "http://127.0.0.1:8080/".into(),
             ..Observation::default()
         };
-        let policy = GatePolicy::for_start(Autonomy::Auto, &obs.url, &[]);
+        let policy = GateRules::for_start(Autonomy::Auto, &obs.url, &[]);
         let goto = |url: &str| Action::Goto { url: url.into() };
         for url in [
             "file:///etc/passwd",

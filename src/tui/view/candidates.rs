@@ -7,7 +7,7 @@ use ratatui::style::{Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Cell, Paragraph, Row, Table};
 
-use super::{Look, pane_block};
+use super::{ViewContext, pane_block};
 use crate::app::layout::{self, Areas};
 use crate::app::{Judgement, Pane, Phase, State};
 use crate::domain::{Candidate, TrajectoryState};
@@ -58,7 +58,7 @@ fn bar(value: Option<f64>, width: usize) -> String {
     }
 }
 
-pub(super) fn candidates(frame: &mut Frame, state: &State, look: &Look, areas: &Areas) {
+pub(super) fn candidates(frame: &mut Frame, state: &State, look: &ViewContext, areas: &Areas) {
     let t = look.theme;
     let area = areas.candidates;
     let live = state.candidates.iter().filter(|c| !c.refined_out).count();

@@ -8,13 +8,13 @@ use ratatui::style::Modifier;
 use ratatui::text::{Line, Span, Text};
 use ratatui::widgets::{Block, Paragraph, Wrap};
 
-use super::{Look, pane_block};
+use super::{ViewContext, pane_block};
 use crate::app::state::Asking;
 use crate::app::{DetailTab, Judgement, Pane, State};
 use crate::domain::{Trajectory, TrajectoryState, Verdict};
 use crate::planner::gate::GateVerdict;
 
-pub(super) fn detail(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+pub(super) fn detail(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let tab = |label: &str, which: DetailTab| {
         let style = if state.ui.detail == which {
@@ -63,7 +63,7 @@ fn grouped<T: PartialEq>(items: &[T]) -> Vec<(&T, usize)> {
     out
 }
 
-fn sample_line(n: usize, s: &crate::domain::ScoreSample, look: &Look) -> Line<'static> {
+fn sample_line(n: usize, s: &crate::domain::ScoreSample, look: &ViewContext) -> Line<'static> {
     let t = look.theme;
     let (verdict, vstyle) = match s.verdict {
         Some(Verdict::Success) => ("success", t.good()),
@@ -84,7 +84,7 @@ fn sample_line(n: usize, s: &crate::domain::ScoreSample, look: &Look) -> Line<'s
     ])
 }
 
-fn trajectory_lines(n: usize, tr: &Trajectory, look: &Look, out: &mut Vec<Line<'static>>) {
+fn trajectory_lines(n: usize, tr: &Trajectory, look: &ViewContext, out: &mut Vec<Line<'static>>) {
     let t = look.theme;
     let score = tr.score();
     let state = match tr.state {
@@ -137,7 +137,7 @@ fn trajectory_lines(n: usize, tr: &Trajectory, look: &Look, out: &mut Vec<Line<'
     }
 }
 
-fn trajectory_tree(state: &State, look: &Look) -> Text<'static> {
+fn trajectory_tree(state: &State, look: &ViewContext) -> Text<'static> {
     let t = look.theme;
     let Some(c) = state.selected() else {
         return Text::styled("no candidate selected", t.dim());
@@ -202,7 +202,7 @@ fn trajectory_tree(state: &State, look: &Look) -> Text<'static> {
     Text::from(out)
 }
 
-fn calls(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn calls(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let Some(call) = state.calls.get(state.ui.call) else {
         frame.render_widget(
@@ -251,7 +251,7 @@ fn calls(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
 }
 
 /// `text` with each occurrence of a flagged phrase marked.
-fn marked(text: &str, flagged: &[String], look: &Look) -> Line<'static> {
+fn marked(text: &str, flagged: &[String], look: &ViewContext) -> Line<'static> {
     let lower = text.to_lowercase();
     let mut spans = Vec::new();
     let mut at = 0;
@@ -283,7 +283,7 @@ fn marked(text: &str, flagged: &[String], look: &Look) -> Line<'static> {
     Line::from(spans)
 }
 
-fn comparison(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+fn comparison(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let Some((step, cmp)) = &state.comparison else {
         frame.render_widget(

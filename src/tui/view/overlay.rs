@@ -6,7 +6,7 @@ use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Clear, Paragraph, Wrap};
 
-use super::Look;
+use super::ViewContext;
 use crate::app::layout::Areas;
 use crate::app::{EditPurpose, State};
 
@@ -21,7 +21,7 @@ fn centered(area: Rect, width: u16, height: u16) -> Rect {
     )
 }
 
-pub(super) fn help(frame: &mut Frame, state: &State, look: &Look) {
+pub(super) fn help(frame: &mut Frame, state: &State, look: &ViewContext) {
     let t = look.theme;
     let map = &state.config.keymap;
     let screen = frame.area();
@@ -76,7 +76,7 @@ pub(super) fn help(frame: &mut Frame, state: &State, look: &Look) {
 pub(super) fn editor_box(
     frame: &mut Frame,
     state: &State,
-    look: &Look,
+    look: &ViewContext,
     editor: &crate::app::Editor,
     areas: &Areas,
 ) {
@@ -125,7 +125,11 @@ pub(super) fn editor_box(
 }
 
 /// A person's risky pick: what the gate says it may do, and the yes it needs.
-pub(super) fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app::ConfirmPick) {
+pub(super) fn confirm_pick(
+    frame: &mut Frame,
+    look: &ViewContext,
+    confirm: &crate::app::ConfirmPick,
+) {
     let t = look.theme;
     let screen = frame.area();
     let w = screen.width.saturating_sub(4).min(72);
@@ -155,7 +159,7 @@ pub(super) fn confirm_pick(frame: &mut Frame, look: &Look, confirm: &crate::app:
     );
 }
 
-pub(super) fn confirm_quit(frame: &mut Frame, look: &Look) {
+pub(super) fn confirm_quit(frame: &mut Frame, look: &ViewContext) {
     let t = look.theme;
     let area = centered(frame.area(), 56, 5);
     frame.render_widget(Clear, area);

@@ -7,10 +7,10 @@ use ratatui::style::{Color, Modifier};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Paragraph, Wrap};
 
-use super::{Look, pane_block};
+use super::{ViewContext, pane_block};
 use crate::app::{Pane, State};
 
-pub(super) fn screenshot(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+pub(super) fn screenshot(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let title = if state.shows_marks() {
         " Screenshot · Set-of-Mark "
     } else {
@@ -53,7 +53,7 @@ pub(super) fn screenshot(frame: &mut Frame, state: &State, look: &Look, area: Re
     }
 }
 
-pub(super) fn elements(frame: &mut Frame, state: &State, look: &Look, area: Rect) {
+pub(super) fn elements(frame: &mut Frame, state: &State, look: &ViewContext, area: Rect) {
     let t = look.theme;
     let total = state.observation.as_ref().map_or(0, |o| o.elements.len());
     let mut title = vec![Span::raw(format!(
@@ -104,7 +104,7 @@ pub(super) fn elements(frame: &mut Frame, state: &State, look: &Look, area: Rect
 
 /// The open dialog (its kind, text, a prompt's offered text, what opened it
 /// and how to answer it) and the alerts answered since the last page.
-fn dialog_lines(obs: &crate::domain::Observation, look: &Look) -> Vec<Line<'static>> {
+fn dialog_lines(obs: &crate::domain::Observation, look: &ViewContext) -> Vec<Line<'static>> {
     let t = look.theme;
     let mut lines: Vec<Line> = obs
         .dialog_notes

@@ -11,7 +11,7 @@ use super::*;
 use crate::browser::{Execution, ObserveTiming, Settle};
 use crate::domain::{Element, ElementId, ImaginedStep, parse_model_output};
 use crate::planner::decide::GateDecider;
-use crate::planner::gate::{Autonomy, GatePolicy};
+use crate::planner::gate::{Autonomy, GateRules};
 use crate::planner::roles::{Answer, ImaginedProposal, Policy, Proposal, RoleError};
 use crate::planner::run::{RunConfig, run_watched, run_with};
 use crate::planner::step::{PlannerKind, Settings};
@@ -205,7 +205,7 @@ fn config(start_url: &str, max_steps: u32) -> RunConfig {
             candidates: 1,
             ..Settings::default()
         },
-        gate: GatePolicy::for_start(Autonomy::Guarded, start_url, &[]),
+        gate: GateRules::for_start(Autonomy::Guarded, start_url, &[]),
         max_steps,
         task_images: Arc::from(Vec::new()),
     }
