@@ -329,6 +329,12 @@ impl State {
     /// moved on while calls were still answering.
     pub fn apply(&mut self, step: u32, event: PlanEvent) {
         let stale = step < self.step;
+        // A step planned again on the same page (its proposals could not be
+        // read) gets no new page: its first planning event starts it, or its
+        // question would wait for a page that never comes.
+        if step > self.step && starts_a_step(&event) {
+            self.begin_step(step);
+        }
         match event {
             // Stamped with the step it compares (it arrives after the next
             // step's page).
@@ -560,14 +566,20 @@ impl State {
     }
 
     fn observed(&mut self, step: u32, observation: Box<Observation>) {
+        self.begin_step(step);
+        self.observation = Some(Arc::from(observation));
+        self.refresh_picture();
+        self.refilter();
+    }
+
+    /// Step `step` begins: what the last step planned goes.
+    fn begin_step(&mut self, step: u32) {
         self.step = step;
         self.phase = Phase::Planning;
-        // A risky pick waiting for a yes belonged to the page that is gone.
+        // A risky pick waiting for a yes belonged to the step that is gone.
         if matches!(self.ui.overlay, Some(Overlay::ConfirmPick(_))) {
             self.ui.overlay = None;
         }
-        self.observation = Some(Arc::from(observation));
-        self.refresh_picture();
         self.candidates.clear();
         self.judgements.clear();
         self.chosen = None;
@@ -616,4 +628,21 @@ impl State {
             self.ui.element_scroll = row.saturating_sub(visible / 2);
         }
     }
+}
+
+/// Whether `event`, stamped with a step the state has not reached, is that
+/// step's own planning (rather than a page, which starts it by itself, or
+/// an earlier step's comparison, report or judgement arriving late).
+fn starts_a_step(event: &PlanEvent) -> bool {
+    matches!(
+        event,
+        PlanEvent::Call { .. }
+            | PlanEvent::Proposed { .. }
+            | PlanEvent::Refined { .. }
+            | PlanEvent::Imagined { .. }
+            | PlanEvent::Scored { .. }
+            | PlanEvent::Failed { .. }
+            | PlanEvent::Chosen { .. }
+            | PlanEvent::Error { .. }
+    )
 }

@@ -596,3 +596,58 @@ fn a_click_selects_the_candidate_under_the_mouse() {
     assert_eq!(state.ui.selected, 1);
     assert_eq!(state.ui.focus, Pane::Candidates);
 }
+
+/// A step whose proposals could not be read is planned again on the same
+/// page, with no new `Observed`: the next step's question must still be
+/// taken, not held for a page that never comes (the run would wait on it).
+#[test]
+fn a_question_after_an_unreadable_step_on_the_same_page_is_taken() {
+    let mut state = State::new(config(Autonomy::Guarded));
+    let observed = step_events(1).remove(0);
+    update(
+        &mut state,
+        Msg::Plan {
+            step: 1,
+            event: observed,
+        },
+    );
+    let unreadable = PlanEvent::Proposed {
+        candidates: Vec::new(),
+        samples: 10,
+        unreadable: 10,
+    };
+    update(
+        &mut state,
+        Msg::Plan {
+            step: 1,
+            event: unreadable,
+        },
+    );
+    // Step 2 plans on the same page: its events, then its question.
+    for event in step_events(2).into_iter().skip(1) {
+        update(&mut state, Msg::Plan { step: 2, event });
+    }
+    assert_eq!(state.step, 2, "the step's planning starts it");
+    assert_eq!(state.candidates.len(), 2, "{:?}", state.candidates);
+    let Msg::Asked {
+        proposed, effects, ..
+    } = ask(GateVerdict::Execute)
+    else {
+        panic!("a question")
+    };
+    let out = update(
+        &mut state,
+        Msg::Asked {
+            step: 2,
+            proposed,
+            effects,
+        },
+    );
+    assert!(
+        matches!(
+            out.as_slice(),
+            [Effect::Decider(Instruction::Decide { step: 2, .. })]
+        ),
+        "guarded lets the gate's yes through at once: {out:?}"
+    );
+}
