@@ -146,10 +146,21 @@ async fn run(
     task: &TreeTask,
     settings: TreeSettings,
 ) -> (TreeOutcome, Vec<PlanEvent>) {
+    let (outcome, stamped) = run_stamped(site, roles, task, settings).await;
+    (outcome, stamped.into_iter().map(|e| e.event).collect())
+}
+
+/// [`run`], with each event's step stamp.
+async fn run_stamped(
+    site: &dyn Resettable,
+    roles: &Roles,
+    task: &TreeTask,
+    settings: TreeSettings,
+) -> (TreeOutcome, Vec<StepEvent>) {
     let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
     let outcome = tree_run(site, roles, task, settings, Emitter::new(tx)).await;
     let mut events = Vec::new();
-    while let Ok(StepEvent { event: e, .. }) = rx.try_recv() {
+    while let Ok(e) = rx.try_recv() {
         events.push(e);
     }
     (outcome, events)
@@ -293,7 +304,22 @@ async fn each_search_keeps_to_its_budget_then_commits_and_the_next_starts_there(
     let site = SandboxSite::new(&s.browser, s.shop.url()).unwrap();
     let roles = roles(&s.server);
     let t = task("Find the page of the Voltra Portable Charger", None);
-    let (outcome, events) = run(&site, &roles, &t, settings(2, 3)).await;
+    let (outcome, stamped) = run_stamped(&site, &roles, &t, settings(2, 3)).await;
+    // Every event of a search, its commit included, is stamped with the step
+    // that search chooses: one past the actions committed before it.
+    let mut searching = 0;
+    for e in &stamped {
+        if let PlanEvent::Tree {
+            event: TreeEvent::SearchBegan { committed, .. },
+        } = &e.event
+        {
+            searching = *committed as u32 + 1;
+        }
+        if matches!(e.event, PlanEvent::Tree { .. }) && searching > 0 {
+            assert_eq!(e.step, searching, "{:?}", e.event);
+        }
+    }
+    let events: Vec<PlanEvent> = stamped.into_iter().map(|e| e.event).collect();
 
     let mut per_search = std::collections::BTreeMap::<u32, usize>::new();
     for (search, _, _) in valued(&events) {

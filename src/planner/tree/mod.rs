@@ -189,17 +189,21 @@ struct Run<'a> {
     calls: Vec<CallRecord>,
     /// The next node id (ids are unique over the run).
     next_node: usize,
+    /// The real trajectory's step the current search chooses (committed
+    /// actions + 1 when it began): what every event is stamped with until
+    /// the next search, its commit and the commit's replays included.
+    step: u32,
 }
 
 impl Run<'_> {
     /// Tree events are stamped with the real trajectory's step: the one
-    /// the current search chooses (committed actions + 1).
+    /// the current search chooses.
     fn emit(&self, event: TreeEvent) {
         self.stamped().emit(PlanEvent::Tree { event });
     }
 
     fn stamped(&self) -> Emitter {
-        self.events.at(self.committed.actions.len() as u32 + 1)
+        self.events.at(self.step)
     }
 
     fn record_calls(&mut self, calls: impl IntoIterator<Item = CallRecord>) {
@@ -330,6 +334,7 @@ pub async fn tree_run(
         },
         calls: Vec::new(),
         next_node: 0,
+        step: 1,
     };
     run.emit(TreeEvent::Started {
         settings,
@@ -422,6 +427,7 @@ async fn episode(run: &mut Run<'_>) -> (TreeStatus, Option<String>, Option<Strin
         if let Some(a) = &answer {
             shown.push(Action::Stop { answer: a.clone() }.to_string());
         }
+        // Still this search's step, not the one its actions lead to.
         run.emit(TreeEvent::Committed {
             search: search_no,
             node,

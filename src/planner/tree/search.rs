@@ -141,6 +141,7 @@ impl<'r, 'a> Search<'r, 'a> {
     pub(super) fn new(run: &'r mut Run<'a>, number: u32, root: Arc<Observation>) -> Self {
         let id = run.next_node;
         run.next_node += 1;
+        run.step = run.committed.actions.len() as u32 + 1;
         run.emit(TreeEvent::SearchBegan {
             search: number,
             root: id,
