@@ -86,8 +86,8 @@ struct Run {
 /// The events of a session and where each step's events are.
 pub struct ReplayIndex {
     journal: Box<dyn Journal>,
-    /// In journal order, one entry per step number (a step planned again
-    /// after a skip keeps its number).
+    /// In journal order, one entry per step number (a skipped step's
+    /// replanning is the next number, on a page of its own).
     runs: Vec<Run>,
     pages: Vec<(usize, u32)>,
     /// Where checkpoints are taken: the end of every CHECKPOINT_EVERY-th run.

@@ -560,7 +560,7 @@ impl<'a> Episode<'a> {
     }
 
     /// Ends the step having executed nothing, and observes the page the
-    /// next step plans on (the same step number plans again).
+    /// next step (numbered one on, as every step is) plans on.
     async fn replan(&mut self, report: &mut StepReport, why: Replan) -> Cut {
         report.error = Some(why.to_string());
         (self.on_step)(report);
