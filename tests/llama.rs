@@ -276,12 +276,15 @@ fn a_text_only_run_on_llama_cpp_answers_every_request_and_replays() {
     for step in steps {
         if let Some(e) = step["error"].as_str() {
             assert!(
-                // A tiny model may name an id the page does not have: the
-                // browser refuses that action, which is behaviour, not a
-                // failed model call.
+                // A tiny model may name an id the page does not have, or a
+                // site that does not exist (`goto [https://url/]`): the
+                // browser refuses or fails that action, which is behaviour,
+                // not a failed model call. A step that chose an action got
+                // every answer it asked for.
                 e.contains("could be read")
                     || e.starts_with("refused")
-                    || e.starts_with("there is no element ["),
+                    || e.starts_with("there is no element [")
+                    || !step["chosen"].is_null(),
                 "step {}: a model call failed: {}",
                 step["step"],
                 context_hint(e)
