@@ -267,8 +267,14 @@ fn a_text_only_run_on_llama_cpp_answers_every_request_and_replays() {
     let lines = json_lines(&out);
     let (summary, steps) = lines.split_last().expect("a summary line");
     let status = summary["status"].as_str().unwrap_or_default();
+    // A run may also end on what the tiny model chose (auto refuses a
+    // `go_forward` with no page ahead): an error after an action was
+    // chosen is the gate's or the browser's, not a failed model call.
+    let ended_on_its_choice =
+        status == "error" && steps.last().is_some_and(|s| !s["chosen"].is_null());
     assert!(
-        ["stopped", "max_steps", "repeated", "parse_failures"].contains(&status),
+        ["stopped", "max_steps", "repeated", "parse_failures"].contains(&status)
+            || ended_on_its_choice,
         "status {status}: {}",
         context_hint(&summary["error"].to_string())
     );
