@@ -148,13 +148,8 @@ impl Usage {
 
 /// The run between its start and its end.
 pub(super) struct Episode<'a> {
-    browser: &'a dyn Browser,
-    roles: &'a Roles,
-    config: &'a RunConfig,
-    decider: &'a mut dyn Decider,
-    watch: &'a dyn EpisodeWatch,
-    events: &'a Emitter,
-    on_step: &'a mut (dyn FnMut(&StepReport) + Send),
+    /// What the loop was given.
+    parts: Parts<'a>,
     /// The task as it stands (a person may edit it when skipping a step).
     task: String,
     /// The step [`Episode::step`] runs next.
@@ -187,10 +182,8 @@ impl<'a> Episode<'a> {
             browser,
             roles,
             config,
-            decider,
-            watch,
             events,
-            on_step,
+            ..
         } = parts;
         if let Some(reason) = gate::refused_start(&config.start_url) {
             return Err(RunEnd::failed(0, RunError::StartRefused { reason }));
@@ -202,13 +195,7 @@ impl<'a> Episode<'a> {
             .await
             .map_err(|e| RunEnd::failed(0, RunError::Observe(e)))?;
         Ok(Episode {
-            browser,
-            roles,
-            config,
-            decider,
-            watch,
-            events,
-            on_step,
+            parts,
             task: config.task.clone(),
             next: 1,
             current,
@@ -222,8 +209,8 @@ impl<'a> Episode<'a> {
     /// Runs the next step; `Break` when the run is over.
     async fn step(&mut self) -> ControlFlow<RunEnd> {
         let step = self.next;
-        if step > self.config.max_steps {
-            return Break(out_of_steps(self.watch, self.config.max_steps).await);
+        if step > self.parts.config.max_steps {
+            return Break(out_of_steps(self.parts.watch, self.parts.config.max_steps).await);
         }
         self.next += 1;
         match self.run_step(step).await {
@@ -233,13 +220,19 @@ impl<'a> Episode<'a> {
     }
 
     async fn run_step(&mut self, step: u32) -> Phase<()> {
-        if self.watch.ended().await {
+        if self.parts.watch.ended().await {
             return Break(Cut::End(RunEnd::new(RunStatus::EpisodeEnded, step - 1)));
         }
-        let here = self.events.at(step);
+        let here = self.parts.events.at(step);
         let ctx = self.context();
         let plan_started = Instant::now();
-        let planned = plan_step(self.roles, &self.config.settings, &ctx, here.clone()).await;
+        let planned = plan_step(
+            self.parts.roles,
+            &self.parts.config.settings,
+            &ctx,
+            here.clone(),
+        )
+        .await;
         let mut report = self.report(step, plan_started);
         let mut plan = self.planned(planned, &mut report)?;
         // What each candidate's action can trigger, read before anyone decides.
@@ -248,7 +241,7 @@ impl<'a> Episode<'a> {
             effects.push(if c.refined_out {
                 ActionEffects::default()
             } else {
-                effects_of(self.browser, &c.action).await
+                effects_of(self.parts.browser, &c.action).await
             });
         }
         let decision = self
@@ -290,7 +283,7 @@ impl<'a> Episode<'a> {
             observation: Arc::new(self.current.clone()),
             screenshot,
             history: self.history.clone(),
-            task_images: self.config.task_images.clone(),
+            task_images: self.parts.config.task_images.clone(),
         }
     }
 
@@ -344,7 +337,7 @@ impl<'a> Episode<'a> {
             samples: plan.samples,
         };
         report.error = Some(unreadable.to_string());
-        (self.on_step)(report);
+        (self.parts.on_step)(report);
         Break(match self.termination.unparseable() {
             Some(status) => Cut::End(RunEnd {
                 error: Some(unreadable),
@@ -363,7 +356,7 @@ impl<'a> Episode<'a> {
         effects: &[ActionEffects],
         report: &mut StepReport,
     ) -> Decision {
-        let config = self.config;
+        let config = self.parts.config;
         let why_unvalued = unvalued(&plan.candidates, &config.settings);
         let proposed = recommend(
             &plan.candidates,
@@ -376,13 +369,14 @@ impl<'a> Episode<'a> {
         report.gate = proposed.as_ref().map(|p| p.verdict.clone());
         let calls_before = plan.calls.len();
         let decision = self
+            .parts
             .decider
             .decide(DecisionPoint {
                 step: report.step,
                 ctx,
                 plan,
                 proposed,
-                roles: self.roles,
+                roles: self.parts.roles,
                 settings: &config.settings,
                 rules: &config.gate,
                 effects,
@@ -429,7 +423,7 @@ impl<'a> Episode<'a> {
         };
         // Acting without any value is acting on the prior (unless a person chose).
         let blind = decided_by != DecidedBy::Human
-            && unvalued(&plan.candidates, &self.config.settings).is_some();
+            && unvalued(&plan.candidates, &self.parts.config.settings).is_some();
         let decided_by = if blind { DecidedBy::Prior } else { decided_by };
         report.chosen = Some(action.clone());
         // The target as it is now, before the action changes the page.
@@ -457,8 +451,8 @@ impl<'a> Episode<'a> {
         effects: &[ActionEffects],
         report: &mut StepReport,
     ) -> Phase<Chosen> {
-        let config = self.config;
-        let now = effects_of(self.browser, &chosen.action).await;
+        let config = self.parts.config;
+        let now = effects_of(self.parts.browser, &chosen.action).await;
         let assess = |effects: &ActionEffects| {
             gate::assess(
                 &chosen.action,
@@ -503,7 +497,7 @@ impl<'a> Episode<'a> {
             index,
         } = chosen;
         let started = Instant::now();
-        let executed = self.browser.execute(&action).await;
+        let executed = self.parts.browser.execute(&action).await;
         report.timing_ms.execute = started.elapsed().as_millis() as u64;
         here.emit(PlanEvent::Executed {
             action: action.clone(),
@@ -521,7 +515,14 @@ impl<'a> Episode<'a> {
             // is there now is planned on next.
             Err(e) => report.error = Some(RunError::Execute(e).to_string()),
         }
-        let next = match observe(self.browser, self.roles, self.events, report.step + 1).await {
+        let next = match observe(
+            self.parts.browser,
+            self.parts.roles,
+            self.parts.events,
+            report.step + 1,
+        )
+        .await
+        {
             Ok((next, ms)) => {
                 self.observe_ms = ms;
                 next
@@ -536,7 +537,7 @@ impl<'a> Episode<'a> {
             });
             report.comparison = Some(comparison);
         }
-        (self.on_step)(&report);
+        (self.parts.on_step)(&report);
         self.current = next;
         if report.executed
             && let Some(status) = self.termination.executed(&executed_as)
@@ -548,7 +549,7 @@ impl<'a> Episode<'a> {
 
     /// Ends the step with its record and the run with `end`.
     fn end(&mut self, report: &StepReport, end: RunEnd) -> Cut {
-        (self.on_step)(report);
+        (self.parts.on_step)(report);
         Cut::End(end)
     }
 
@@ -563,8 +564,15 @@ impl<'a> Episode<'a> {
     /// next step (numbered one on, as every step is) plans on.
     async fn replan(&mut self, report: &mut StepReport, why: Replan) -> Cut {
         report.error = Some(why.to_string());
-        (self.on_step)(report);
-        match observe(self.browser, self.roles, self.events, report.step + 1).await {
+        (self.parts.on_step)(report);
+        match observe(
+            self.parts.browser,
+            self.parts.roles,
+            self.parts.events,
+            report.step + 1,
+        )
+        .await
+        {
             Ok((page, ms)) => {
                 (self.current, self.observe_ms) = (page, ms);
                 Cut::Next
