@@ -82,7 +82,7 @@ pub struct Pick {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::domain::effects::{FocusedElement, FormEffects};
+    use crate::domain::effects::FocusedElement;
     use crate::domain::{Element, ElementId};
 
     fn checkout() -> Observation {
@@ -107,6 +107,7 @@ mod tests {
         }
     }
 
+    /// The checkout's submission (the app tests' fixture), from its postcode field.
     fn enter_places_the_order() -> ActionEffects {
         ActionEffects {
             focus: Some(FocusedElement {
@@ -114,15 +115,7 @@ mod tests {
                 name: "Postcode".into(),
                 ..FocusedElement::default()
             }),
-            form: Some(FormEffects {
-                method: "post".into(),
-                action: "http://127.0.0.1:1/checkout/place".into(),
-                submit_controls: vec!["Place order".into()],
-                ..FormEffects::default()
-            }),
-            submits: true,
-            submitter: Some("Place order".into()),
-            ..ActionEffects::default()
+            ..crate::app::tests::places_the_order()
         }
     }
 
