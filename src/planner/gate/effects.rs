@@ -210,6 +210,22 @@ mod tests {
         }
     }
 
+    /// What the browser says of an action that submits the checkout form (its
+    /// one submit control, "Place order") with `focused` focused.
+    fn submits_checkout(focused: FocusedElement) -> ActionEffects {
+        ActionEffects {
+            focus: Some(focused),
+            form: Some(form(
+                "post",
+                "http://127.0.0.1:8080/checkout",
+                &["Place order"],
+            )),
+            submits: true,
+            submitter: Some("Place order".into()),
+            ..ActionEffects::default()
+        }
+    }
+
     fn form(method: &str, action: &str, controls: &[&str]) -> FormEffects {
         FormEffects {
             method: method.into(),
@@ -248,17 +264,7 @@ mod tests {
 
     #[test]
     fn enter_in_a_field_of_the_checkout_form_is_as_risky_as_place_order() {
-        let effects = ActionEffects {
-            focus: Some(focus("textbox", "Postcode")),
-            form: Some(form(
-                "post",
-                "http://127.0.0.1:8080/checkout",
-                &["Place order"],
-            )),
-            submits: true,
-            submitter: Some("Place order".into()),
-            ..ActionEffects::default()
-        };
+        let effects = submits_checkout(focus("textbox", "Postcode"));
         // Element 1 is a harmless link by its label: only the effects tell.
         asks(&typed(1, "12345", true), &effects, "Place order");
         asks(&press("Enter"), &effects, "Place order");
@@ -276,17 +282,7 @@ mod tests {
 
     #[test]
     fn a_click_on_a_risky_submit_button_is_said_once() {
-        let effects = ActionEffects {
-            focus: Some(focus("button", "Place order")),
-            form: Some(form(
-                "post",
-                "http://127.0.0.1:8080/checkout",
-                &["Place order"],
-            )),
-            submits: true,
-            submitter: Some("Place order".into()),
-            ..ActionEffects::default()
-        };
+        let effects = submits_checkout(focus("button", "Place order"));
         let GateVerdict::Ask { reasons } = verdict(&click(0), &effects) else {
             panic!("placing an order asks")
         };
