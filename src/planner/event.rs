@@ -191,20 +191,6 @@ impl Emitter {
         }
     }
 
-    /// The step this emitter stamps.
-    pub fn step(&self) -> u32 {
-        self.step
-    }
-
-    /// Whether anyone listens (still).
-    pub fn listening(&self) -> bool {
-        match &self.tx {
-            Some(Listener::Events(tx)) => !tx.is_closed(),
-            Some(Listener::Reports(tx)) => !tx.is_closed(),
-            None => false,
-        }
-    }
-
     /// Sends `event` stamped with this emitter's step. A listener that went
     /// away does not stop the run: the event is dropped.
     pub fn emit(&self, event: PlanEvent) {
@@ -261,7 +247,6 @@ mod tests {
             .map(|e| e.step)
             .collect();
         assert_eq!(steps, [3, 4]);
-        assert_eq!(first.step(), 3);
     }
 
     #[test]
@@ -295,17 +280,6 @@ mod tests {
         let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
         let gone = Emitter::reporting(tx);
         drop(rx);
-        assert!(!gone.listening());
         assert!(!gone.report(DeciderReport::WorkDone { proposed: None }));
-    }
-
-    #[test]
-    fn an_emitter_without_a_listener_drops_events() {
-        let none = Emitter::none();
-        assert!(!none.listening());
-        none.emit(PlanEvent::Refined {
-            kept: Vec::new(),
-            readable: false,
-        });
     }
 }
